@@ -1,0 +1,51 @@
+# Two environments, one per Blender target:
+#   .venv/b45  Python 3.11 + bpy 4.5 LTS + torch (CPU)  -> training and the torch backend
+#   .venv/b53  Python 3.13 + bpy 5.3, numpy only        -> proves a stock Blender without torch works
+SHELL := /bin/bash
+PY311 ?= $(shell command -v python3.11 2>/dev/null || ls /root/.pyenv/versions/3.11*/bin/python3.11 2>/dev/null | head -n1)
+PY313 ?= $(shell ls /root/.pyenv/versions/3.13*/bin/python3.13 2>/dev/null | head -n1 || command -v python3.13)
+B45 := .venv/b45
+B53 := .venv/b53
+PYTEST_ARGS ?= -q
+DEMO_SPEC ?= examples/demo.toml
+
+.PHONY: all venv test lint test-b45 test-b53 demo extension bench clean
+
+all: test
+
+$(B45)/.stamp: requirements/blender45-py311.txt pyproject.toml
+	@test -n "$(PY311)" || { echo "python3.11 not found (set PY311=...)"; exit 1; }
+	$(PY311) -m venv $(B45)
+	$(B45)/bin/pip install -q -r requirements/blender45-py311.txt
+	$(B45)/bin/pip install -q --no-deps -e .
+	@touch $@
+
+$(B53)/.stamp: requirements/blender53-py313.txt pyproject.toml
+	@test -n "$(PY313)" || { echo "python3.13 not found (set PY313=...)"; exit 1; }
+	$(PY313) -m venv $(B53)
+	$(B53)/bin/pip install -q -r requirements/blender53-py313.txt
+	$(B53)/bin/pip install -q --no-deps -e .
+	@touch $@
+
+venv: $(B45)/.stamp $(B53)/.stamp
+
+lint: $(B45)/.stamp
+	$(B45)/bin/ruff check .
+	$(B45)/bin/ruff format --check .
+
+test-b45: $(B45)/.stamp
+	$(B45)/bin/python -m pytest $(PYTEST_ARGS)
+
+test-b53: $(B53)/.stamp
+	$(B53)/bin/python -m pytest $(PYTEST_ARGS)
+
+test: lint test-b45 test-b53
+
+extension: $(B53)/.stamp
+	$(B53)/bin/python -m tools.build_extension --out dist
+
+demo: $(B45)/.stamp
+	$(B45)/bin/python -m kinetic_gan_addon.batch render $(DEMO_SPEC) --out out/demo
+
+clean:
+	rm -rf build dist out .pytest_cache

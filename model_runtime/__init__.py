@@ -1,0 +1,6 @@
+"""Kinetic-GAN model runtime: skeletons, graphs, generator backends, checkpoints, data, training.
+
+Only the training and torch-backend modules import torch; everything needed for inference runs on
+numpy alone. Imports inside this package are relative, so it also works as a subpackage of the
+built Blender extension.
+"""
