@@ -4,11 +4,14 @@ Run as ``python install_extension.py ZIP REPO_DIR`` with the ``bpy`` module, in 
 ``BLENDER_USER_RESOURCES`` points at an empty folder. Prints one JSON line with what it saw.
 """
 
+import importlib
 import json
 import sys
 
-import addon_utils
-import bpy  # noqa: I001  (bpy must come first: it puts addon_utils on the path)
+import bpy
+
+# addon_utils is on the path only once bpy is imported.
+addon_utils = importlib.import_module("addon_utils")
 
 zip_path, repo_dir = sys.argv[1], sys.argv[2]
 NAME = "kgan_test"
