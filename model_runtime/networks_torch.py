@@ -1,0 +1,304 @@
+"""Kinetic-GAN generator and discriminator in torch, numerically identical to the authors' code.
+
+``Generator.state_dict()`` has exactly the authors' keys (``mlp.mlp.*``, ``st_gcn_networks.*``,
+``edge_importance.*``, ``label_emb.weight``), so their ``.pth`` files load with ``strict=True``.
+``Generator.mapping`` and ``Generator.synthesis`` are views over those same parameters (they are
+not registered again, so they add no keys). The graph matrices are non-persistent buffers.
+
+Differences from the authors' code that do not change the arithmetic beyond float32 reordering:
+the mapping network runs batched, the truncation mean ``w_mean`` is computed once and kept, and
+noise can be passed in.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .architecture import T_KERNEL, K, discriminator_blocks, generator_blocks
+from .config import GeneratorConfig
+from .graph import Graph
+from .sampling import w_mean_inputs
+
+LRELU = 0.2
+
+
+def _as_tensor(x, dtype=None, device=None) -> torch.Tensor:
+    t = x if isinstance(x, torch.Tensor) else torch.as_tensor(np.asarray(x))
+    return t.to(device=device, dtype=dtype) if (dtype or device) else t
+
+
+def temporal_resize(x: torch.Tensor, t_out: int) -> torch.Tensor:
+    """Nearest-neighbour resize of ``(N, C, T, V)`` along T (``F.interpolate`` 'nearest')."""
+    t_in = x.shape[2]
+    if t_in == t_out:
+        return x
+    if t_out % t_in == 0:
+        return x.repeat_interleave(t_out // t_in, dim=2)
+    idx = (torch.arange(t_out, device=x.device) * t_in) // t_out
+    return x.index_select(2, idx)
+
+
+class GraphConv(nn.Module):
+    """1x1 conv to ``K * C_out`` channels, then mixing over joints with ``A (K, V, W)``.
+
+    Shape: ``(N, C_in, T, V) -> (N, C_out, T, W)``; the K groups are contiguous channel blocks.
+    """
+
+    def __init__(self, c_in: int, c_out: int):
+        super().__init__()
+        self.c_out = c_out
+        self.conv = nn.Conv2d(c_in, K * c_out, kernel_size=1, bias=False)
+
+    def forward(self, x: torch.Tensor, A: torch.Tensor) -> torch.Tensor:
+        n, _, t, v = x.shape
+        h = self.conv(x).view(n, K, self.c_out, t, v)
+        return torch.einsum("nkctv,kvw->nctw", h, A)
+
+
+class NoiseInjection(nn.Module):
+    """``x + weight (1, C, 1, 1) * noise (N, 1, T, V)``."""
+
+    def __init__(self, channels: int):
+        super().__init__()
+        self.weight = nn.Parameter(torch.zeros(1, channels, 1, 1))
+
+    def forward(self, x: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        return x + self.weight * noise
+
+
+class GeneratorBlock(nn.Module):
+    """One generator st-gcn block (see ``architecture.BlockSpec``)."""
+
+    def __init__(self, spec, A: np.ndarray, up: np.ndarray | None):
+        super().__init__()
+        self.spec = spec
+        self.gcn = GraphConv(spec.c_in, spec.c_out)
+        tcn = [nn.Conv2d(spec.c_out, spec.c_out, (T_KERNEL, 1), 1, ((T_KERNEL - 1) // 2, 0))]
+        if spec.tcn_bn:
+            tcn.append(nn.BatchNorm2d(spec.c_out))
+        self.tcn = nn.Sequential(*tcn)
+        if spec.residual == "conv":
+            self.residual = nn.Sequential(
+                nn.Conv2d(spec.c_in, spec.c_out, kernel_size=1), nn.BatchNorm2d(spec.c_out)
+            )
+        self.noise = NoiseInjection(spec.c_out)
+        self.register_buffer("A", torch.from_numpy(A.copy()), persistent=False)
+        if spec.upsample:
+            self.register_buffer("up", torch.from_numpy(up.copy()), persistent=False)
+
+    def forward(self, x: torch.Tensor, importance: torch.Tensor, noise: torch.Tensor):
+        """``(N, C_in, T_in, V_coarse or V) -> (N, C_out, T_out, V)``."""
+        s = self.spec
+        if s.upsample:
+            x = x @ self.up  # (N, C, T, Vc) @ (Vc, V)
+        x = temporal_resize(x, s.t_out)
+        y = self.tcn(self.gcn(x, self.A * importance))
+        if s.residual == "conv":
+            y = y + self.residual(x)
+        elif s.residual == "identity":
+            y = y + x
+        y = self.noise(y, noise)
+        return torch.tanh(y) if s.activation == "tanh" else F.leaky_relu(y, LRELU)
+
+
+class MappingMLP(nn.Module):
+    """``mlp_dim`` x [Linear(D, D), LeakyReLU(0.2)]; keys ``mlp.<2j>.weight/bias``."""
+
+    def __init__(self, dim: int, depth: int, init: str = "authors"):
+        super().__init__()
+        layers: list[nn.Module] = []
+        for _ in range(depth):
+            lin = nn.Linear(dim, dim)
+            if init == "authors":  # the authors' init: weight ~ N(0, 1), bias 0
+                nn.init.normal_(lin.weight)
+                nn.init.zeros_(lin.bias)
+            layers += [lin, nn.LeakyReLU(LRELU)]
+        self.mlp = nn.Sequential(*layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.mlp(x)
+
+
+class MappingNetwork(nn.Module):
+    """Label embedding, then ``[embedding | z]`` through the MLP: ``(N, latent), (N,) -> (N, D)``."""
+
+    def __init__(self, label_emb: nn.Embedding, mlp: MappingMLP):
+        super().__init__()
+        self.label_emb = label_emb
+        self.mlp = mlp
+
+    def forward(self, z: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+        return self.mlp(torch.cat((self.label_emb(labels), z), dim=-1))
+
+
+class SynthesisNetwork(nn.Module):
+    """The seven blocks: ``w (N, D) -> (N, C, T, V)``."""
+
+    def __init__(self, blocks: nn.ModuleList, edge_importance: nn.ParameterList):
+        super().__init__()
+        self.blocks = blocks
+        self.edge_importance = edge_importance
+
+    def noise_shapes(self) -> list[tuple[int, int]]:
+        return [(b.spec.t_out, b.spec.num_joints) for b in self.blocks]
+
+    def forward(self, w: torch.Tensor, noise=None, generator=None, return_blocks=False):
+        n = w.shape[0]
+        x = w.view(n, -1, 1, 1)
+        outs = []
+        for i, (block, imp) in enumerate(zip(self.blocks, self.edge_importance)):
+            t, v = block.spec.t_out, block.spec.num_joints
+            if noise is None:
+                nz = torch.randn(n, 1, t, v, generator=generator, device=w.device, dtype=w.dtype)
+            else:
+                nz = _as_tensor(noise[i], w.dtype, w.device)
+                if tuple(nz.shape) != (n, 1, t, v):
+                    raise ValueError(
+                        f"noise[{i}]: expected shape {(n, 1, t, v)}, got {tuple(nz.shape)}"
+                    )
+            x = block(x, imp, nz)
+            outs.append(x)
+        return (x, outs) if return_blocks else x
+
+
+class Generator(nn.Module):
+    """Kinetic-GAN generator: ``z (N, latent), labels (N,) -> (N, C, T, V)`` in [-1, 1].
+
+    :param cfg: the architecture (classes, latent, T, mapping depth, C, skeleton, widths).
+    :param mapping_init: ``"authors"`` (weights N(0, 1), as published) or ``"torch"`` defaults.
+    """
+
+    def __init__(self, cfg: GeneratorConfig, mapping_init: str = "authors"):
+        super().__init__()
+        self.cfg = cfg
+        graph = Graph(cfg.skeleton)
+        specs = generator_blocks(cfg)
+        self.mlp = MappingMLP(cfg.mapping_dim, cfg.mlp_dim, mapping_init)
+        self.st_gcn_networks = nn.ModuleList(
+            GeneratorBlock(s, graph.levels[s.level].A, graph.levels[s.level].upsample)
+            for s in specs
+        )
+        self.edge_importance = nn.ParameterList(
+            nn.Parameter(torch.ones(K, s.num_joints, s.num_joints)) for s in specs
+        )
+        self.label_emb = nn.Embedding(cfg.n_classes, cfg.n_classes)
+        self.register_buffer("w_mean", None, persistent=False)
+        # Views over the registered modules; kept out of _modules so state_dict keys stay the authors'.
+        object.__setattr__(self, "mapping", MappingNetwork(self.label_emb, self.mlp))
+        object.__setattr__(
+            self, "synthesis", SynthesisNetwork(self.st_gcn_networks, self.edge_importance)
+        )
+
+    def truncate(self, w: torch.Tensor, psi: float, w_mean=None) -> torch.Tensor:
+        """``w_mean + psi * (w - w_mean)`` on ``w (N, D)``."""
+        if psi == 1.0:
+            return w
+        wm = w_mean if w_mean is not None else self.w_mean
+        if wm is None:
+            raise ValueError("truncation (psi != 1) needs w_mean: call compute_w_mean() first")
+        wm = _as_tensor(wm, w.dtype, w.device).reshape(1, -1)
+        return wm + psi * (w - wm)
+
+    def forward(self, z, labels, noise=None, psi: float = 1.0, w_mean=None, generator=None,
+                return_blocks: bool = False):  # fmt: skip
+        """Generate motions.
+
+        :param z: ``(N, latent_dim)`` latent codes.
+        :param labels: ``(N,)`` int64 class indices.
+        :param noise: ``None`` (drawn with ``torch.randn(generator=...)``) or a list of 7 arrays
+            ``(N, 1, T_l, V_l)``, one per block.
+        :param psi: truncation on W; ``w_mean`` defaults to the cached ``self.w_mean``.
+        :returns: ``(N, C, T, V)`` (and the list of block outputs if ``return_blocks``).
+        """
+        p = next(self.parameters())
+        z = _as_tensor(z, p.dtype, p.device)
+        labels = _as_tensor(labels, torch.long, p.device)
+        w = self.truncate(self.mapping(z, labels), psi, w_mean)
+        return self.synthesis(w, noise, generator, return_blocks)
+
+    @torch.no_grad()
+    def compute_w_mean(self, n: int = 1000, seed: int | None = 0, z=None) -> torch.Tensor:
+        """Mean of the mapping MLP over ``n`` standard-normal D-vectors (the authors' draw for
+        ``seed``, see ``sampling.w_mean_inputs``), stored in ``self.w_mean`` ``(1, D)``."""
+        p = next(self.parameters())
+        if z is None:
+            z = w_mean_inputs(n, self.cfg.mapping_dim, seed)
+        w = self.mlp(_as_tensor(z, p.dtype, p.device))
+        self.w_mean = w.mean(0, keepdim=True)
+        return self.w_mean
+
+    def params_numpy(self) -> dict[str, np.ndarray]:
+        """The state_dict as numpy arrays (authors' keys), e.g. for ``save_checkpoint``."""
+        return {k: v.detach().cpu().numpy().copy() for k, v in self.state_dict().items()}
+
+    @classmethod
+    def from_params(cls, cfg: GeneratorConfig, params: dict, w_mean=None) -> Generator:
+        """Build a generator from authors'-key parameters (numpy or torch), strict key match."""
+        g = cls(cfg)
+        g.load_state_dict({k: _as_tensor(v) for k, v in params.items()}, strict=True)
+        if w_mean is not None:
+            g.w_mean = _as_tensor(w_mean, torch.float32).reshape(1, -1)
+        return g.eval()
+
+
+class DiscriminatorBlock(nn.Module):
+    """One discriminator block: ``(N, C_in, T, V_l) -> (N, C_out, t_out, V_{l+1} or V_l)``."""
+
+    def __init__(self, spec, A: np.ndarray, keep: np.ndarray | None):
+        super().__init__()
+        self.spec = spec
+        self.gcn = GraphConv(spec.c_in, spec.c_out)
+        self.tcn = nn.Conv2d(spec.c_out, spec.c_out, (T_KERNEL, 1), 1, ((T_KERNEL - 1) // 2, 0))
+        if spec.residual == "conv":
+            self.residual = nn.Conv2d(spec.c_in, spec.c_out, kernel_size=1)
+        self.register_buffer("A", torch.from_numpy(A.copy()), persistent=False)
+        if spec.downsample:
+            self.register_buffer("keep", torch.from_numpy(keep.copy()), persistent=False)
+
+    def forward(self, x: torch.Tensor, importance: torch.Tensor) -> torch.Tensor:
+        s = self.spec
+        y = self.tcn(self.gcn(x, self.A * importance))
+        if s.residual == "conv":
+            y = y + self.residual(x)
+        elif s.residual == "identity":
+            y = y + x
+        if s.downsample:
+            y = y.index_select(3, self.keep)
+        return F.leaky_relu(temporal_resize(y, s.t_out), LRELU)
+
+
+class Discriminator(nn.Module):
+    """Kinetic-GAN critic: ``x (N, C, T, V), labels (N,) -> (N, 1)``.
+
+    The label embedding is tiled over T x V and concatenated before the channels; six graph
+    blocks down-sample joints and frames; global average pooling; a linear head. No BatchNorm,
+    so it is safe for the WGAN-GP gradient penalty (double backward).
+    """
+
+    def __init__(self, cfg: GeneratorConfig, widths: tuple[int, ...] | None = None):
+        super().__init__()
+        if widths is not None:
+            cfg = GeneratorConfig.from_dict({**cfg.to_dict(), "d_widths": list(widths)})
+        self.cfg = cfg
+        graph = Graph(cfg.skeleton)
+        specs = discriminator_blocks(cfg)
+        keeps = [lv.keep for lv in graph.levels[1:]] + [None]
+        self.st_gcn_networks = nn.ModuleList(
+            DiscriminatorBlock(s, graph.levels[s.level].A, keeps[s.level]) for s in specs
+        )
+        self.edge_importance = nn.ParameterList(
+            nn.Parameter(torch.ones(K, s.num_joints, s.num_joints)) for s in specs
+        )
+        self.label_emb = nn.Embedding(cfg.n_classes, cfg.n_classes)
+        self.fcn = nn.Linear(specs[-1].c_out, 1)
+
+    def forward(self, x: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+        n, _, t, v = x.shape
+        c = self.label_emb(labels).view(n, -1, 1, 1).expand(n, self.cfg.n_classes, t, v)
+        h = torch.cat((c, x), dim=1)
+        for block, imp in zip(self.st_gcn_networks, self.edge_importance):
+            h = block(h, imp)
+        return self.fcn(h.mean(dim=(2, 3)))
