@@ -1,0 +1,141 @@
+"""Command line: ``python -m model_runtime.data {prepare,preview} ...``.
+
+prepare  labelled BVH folders -> the windowed NTU-25 training set (.npz, keys in dataset.py)
+preview  a contact sheet (.png) of stick figures, a few windows per class
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from . import dataset
+from .errors import DataFormatError
+from .labels import read_sources
+from .npzio import save_npz
+
+
+def _partners(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(s) for s in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected subjects like 60,61, got {text!r}") from None
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m model_runtime.data", description=__doc__.split("\n")[0]
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    d = dataset.Options()
+    pr = sub.add_parser("prepare", help="build the training set from labelled BVH folders")
+    pr.add_argument(
+        "--source", action="append", required=True, help="folder with labels.csv (repeatable)"
+    )
+    pr.add_argument("--out", required=True, help="output .npz")
+    pr.add_argument("--T", type=int, default=d.T, help=f"window length in frames (default {d.T})")
+    pr.add_argument(
+        "--stride", type=int, default=d.stride, help=f"window stride (default {d.stride})"
+    )
+    pr.add_argument(
+        "--fps", type=float, default=d.fps, help=f"target frame rate (default {d.fps:g})"
+    )
+    pr.add_argument(
+        "--min-clips",
+        type=int,
+        default=d.min_clips,
+        help=f"drop classes with fewer clips that give a window (default {d.min_clips})",
+    )
+    pr.add_argument(
+        "--split",
+        choices=("clip", "none"),
+        default=d.split,
+        help="train/test split (default by clip)",
+    )
+    pr.add_argument(
+        "--test-fraction",
+        type=float,
+        default=d.test_fraction,
+        help="share of clip groups per class in test (default 0.2)",
+    )
+    pr.add_argument("--seed", type=int, default=d.seed, help="split seed (default 0)")
+    pr.add_argument(
+        "--yaw", action="store_true", help="rotate each window so its first frame faces +Y"
+    )
+    pr.add_argument(
+        "--mirror", action="store_true", help="add left/right mirrored copies (label kept)"
+    )
+    pr.add_argument(
+        "--short",
+        choices=("drop", "pad"),
+        default=d.short,
+        help="clips shorter than T: drop (default) or hold the last frame",
+    )
+    pr.add_argument(
+        "--partners",
+        type=_partners,
+        action="append",
+        help="subjects whose takes with the same number stay on one side (default 60,61; repeatable)",
+    )
+    pr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    pv = sub.add_parser("preview", help="contact sheet of stick figures")
+    pv.add_argument("dataset", help="an .npz written by prepare")
+    pv.add_argument("--out", required=True, help="output .png")
+    pv.add_argument("--per-class", type=int, default=3, help="windows per class (default 3)")
+    pv.add_argument("--frames", type=int, default=8, help="frames per window (default 8)")
+    return p
+
+
+def prepare(args) -> int:
+    t0 = time.perf_counter()
+    opts = dataset.Options(
+        T=args.T,
+        stride=args.stride,
+        fps=args.fps,
+        min_clips=args.min_clips,
+        split=args.split,
+        test_fraction=args.test_fraction,
+        seed=args.seed,
+        yaw=args.yaw,
+        mirror=args.mirror,
+        short=args.short,
+        partners=tuple(args.partners) if args.partners else dataset.DEFAULT_PARTNERS,
+    )
+    clips = read_sources(args.source)
+    data = dataset.build(clips, opts, progress=not args.no_progress)
+    save_npz(args.out, data)
+    print(f"{'class':<24}{'clips':>6}{'train':>8}{'test':>7}")
+    for name, n_clips, n_train, n_test in dataset.class_table(data):
+        print(f"{name:<24}{n_clips:>6}{n_train:>8}{n_test:>7}")
+    print(
+        f"wrote {args.out}: {len(data['y'])} windows, T={opts.T}, stride={opts.stride}, "
+        f"{opts.fps:g} fps, norm [{float(data['norm_min']):.4f}, {float(data['norm_max']):.4f}] m, "
+        f"{time.perf_counter() - t0:.1f} s"
+    )
+    return 0
+
+
+def preview(args) -> int:
+    from .preview import contact_sheet
+
+    with np.load(args.dataset, allow_pickle=False) as f:
+        data = {k: f[k] for k in f.files}
+    contact_sheet(data, args.out, per_class=args.per_class, frames=args.frames)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return {"prepare": prepare, "preview": preview}[args.command](args)
+    except (DataFormatError, OSError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
