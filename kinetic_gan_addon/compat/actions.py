@@ -25,6 +25,11 @@ import bpy
 LAYERED = bpy.app.version >= (4, 4, 0)
 #: True where ``Action.fcurves`` exists (up to 4.5; a proxy for the first slot from 4.4).
 HAS_LEGACY_FCURVES = bpy.app.version < (5, 0, 0)
+# ``ActionChannelbagFCurves.new(..., group_name=)`` (5.0+); before, the group is set afterwards.
+_FCURVES_NEW_HAS_GROUP = (
+    LAYERED
+    and "group_name" in bpy.types.ActionChannelbagFCurves.bl_rna.functions["new"].parameters.keys()
+)
 
 
 @dataclass
@@ -55,6 +60,8 @@ class ActionChannels:
             if group:
                 return self.container.fcurves.new(data_path, index=index, action_group=group)
             return self.container.fcurves.new(data_path, index=index)
+        if group and _FCURVES_NEW_HAS_GROUP:
+            return self.container.fcurves.new(data_path, index=index, group_name=group)
         fcurve = self.container.fcurves.new(data_path, index=index)
         if group:
             grp = self.container.groups.get(group) or self.container.groups.new(group)
