@@ -1,0 +1,2 @@
+def auto_map(*a, **k):
+    raise NotImplementedError

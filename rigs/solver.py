@@ -1,0 +1,236 @@
+"""NTU-25 joint positions -> local bone rotations of any armature (vectorised over frames).
+
+For every role the world rotation ``D = F_pose @ F_rest.T`` turns the rig's rest frame of the
+segment (aim + twist reference measured on the rig) into the source's frame in that frame. A
+chain of bones on one role shares ``D`` (``"bend"``: the whole rotation, spine-like; ``"twist"``:
+only the twist, collinear twist bones), unmapped bones keep their rest pose relative to their
+parent, and each bone's local rotation is ``R_b^T D_parent^T D_b R_b`` (``R`` = rest rotation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import contact
+from .linalg import (
+    axis_angle_matrix,
+    continuous_quats,
+    frame,
+    matrix_to_quat,
+    normalize,
+    rotation_power,
+    swing,
+    twist_angle,
+)
+from .plan import Plan, RolePlan, make_plan
+from .preset import Preset, load_preset
+from .rest import RigRest
+from .skeleton import NTU_JOINTS, J
+
+BEND_LO, BEND_HI = np.sin(np.radians(8.0)), np.sin(np.radians(25.0))
+
+
+@dataclass
+class RetargetResult:
+    """Output of :func:`retarget`.
+
+    ``rotations`` ``(T, B, 4)``: ``pose_bone.rotation_quaternion`` (w, x, y, z) for every bone
+    of ``bones`` (identity for bones that keep their rest pose); ``root_location`` ``(T, 3)``:
+    ``pose_bone.location`` of ``root_bone`` (its own rest frame, armature units).
+    """
+
+    bones: list[str]
+    rotations: np.ndarray
+    root_location: np.ndarray
+    root_bone: str
+    report: dict = field(default_factory=dict)
+    world_rotations: np.ndarray | None = None  # (T, B, 3, 3) armature-space D per bone
+
+
+def check_joints(joints) -> np.ndarray:
+    x = np.asarray(joints, dtype=np.float64)
+    if x.ndim != 3 or x.shape[1:] != (len(NTU_JOINTS), 3):
+        raise ValueError(f"joints must have shape (T, 25, 3), got {x.shape}")
+    bad = ~np.isfinite(x).all(axis=(1, 2))
+    if bad.any():
+        raise ValueError(f"joints are not finite at frames {np.nonzero(bad)[0][:10].tolist()}")
+    if len(x) == 0:
+        raise ValueError("joints has no frames")
+    return x
+
+
+def _ref(rp: RolePlan, x: np.ndarray, d: np.ndarray, parent_d: np.ndarray) -> np.ndarray:
+    """Posed twist reference ``(T, 3)`` of a role from source joints ``x`` ``(T, 25, 3)``."""
+    ref = rp.role.ref
+    if ref[0] == "vec":
+        return x[:, J[ref[2]]] - x[:, J[ref[1]]]
+    s, m, e = x[:, J[ref[1]]], x[:, J[ref[2]]], x[:, J[ref[3]]]
+    upper, lower = m - s, e - m
+    n = np.cross(upper, lower)
+    sin_bend = np.linalg.norm(n, axis=-1) / np.maximum(
+        np.linalg.norm(upper, axis=-1) * np.linalg.norm(lower, axis=-1), 1e-12
+    )
+    # straight limb: the plane is undefined, carry the rest normal with the parent and the
+    # smallest swing onto the upper segment instead
+    carried_dir = np.einsum("tij,j->ti", parent_d, rp.rest_dir)
+    carried_normal = np.einsum("tij,j->ti", parent_d, rp.rest_limb_normal)
+    fallback = np.einsum("tij,tj->ti", swing(carried_dir, d), carried_normal)
+    w = np.clip((sin_bend - BEND_LO) / (BEND_HI - BEND_LO), 0.0, 1.0)
+    w = w * w * (3 - 2 * w)
+    return w[:, None] * normalize(n) + (1 - w[:, None]) * fallback
+
+
+def solve_world(plan: Plan, x: np.ndarray) -> tuple[np.ndarray, dict]:
+    """World rotations ``(T, S, 3, 3)`` per D-table slot (slot 0 = identity) and limb refs."""
+    t = len(x)
+    table = np.empty((t, plan.n_slots, 3, 3))
+    table[:, 0] = np.eye(3)
+    refs = {}
+    limb_cache = {}
+    for rp in plan.roles:
+        role = rp.role
+        parent_d = table[:, rp.parent_slot]
+        d = x[:, J[role.b]] - x[:, J[role.a]]
+        if role.ref[0] == "limb":
+            key = role.ref[1:4]
+            if key not in limb_cache:
+                limb_cache[key] = _ref(rp, x, d, parent_d)
+            r = limb_cache[key]
+        else:
+            r = _ref(rp, x, d, parent_d)
+        refs[rp.name] = r
+        dr = frame(d, r) @ rp.rest_frame.T
+        distribute(rp, parent_d, dr, table)
+    return table, refs
+
+
+def distribute(rp: RolePlan, parent_d: np.ndarray, dr: np.ndarray, table: np.ndarray) -> None:
+    """Write the chain's world rotations into ``table`` (the last bone gets ``dr``)."""
+    n = len(rp.chain)
+    if n == 1 or rp.name == "pelvis":
+        table[:, rp.slots] = dr[:, None]
+        return
+    rel = np.swapaxes(parent_d, -1, -2) @ dr
+    ws = np.arange(1, n + 1) / n
+    if rp.role.mode == "twist":
+        tau = twist_angle(rel, rp.rest_dir)
+        for k, slot in enumerate(rp.slots):
+            table[:, slot] = dr @ axis_angle_matrix(rp.rest_dir, -(1 - ws[k]) * tau)
+        return
+    parts = [parent_d @ rotation_power(rel, w) for w in ws[:-1]] + [dr]
+    chord = sum(np.einsum("tij,j->ti", p, v) for p, v in zip(parts, rp.rest_vecs))
+    fix = swing(chord, np.einsum("tij,j->ti", dr, rp.rest_vecs.sum(axis=0)))
+    for slot, p in zip(rp.slots, parts):
+        table[:, slot] = fix @ p
+
+
+def local_rotations(plan: Plan, table: np.ndarray) -> np.ndarray:
+    """Pose-bone quaternions ``(T, B, 4)`` from the world rotation table."""
+    rest = plan.rest
+    rot = rest.matrices[:, :3, :3]  # (B, 3, 3)
+    d_b = table[:, plan.bone_slot]
+    par_slot = np.where(rest.parents >= 0, plan.bone_slot[np.maximum(rest.parents, 0)], 0)
+    d_p = table[:, par_slot]
+    m = np.einsum("bji,tbkj,tbkl,blm->tbim", rot, d_p, d_b, rot, optimize=True)
+    q = matrix_to_quat(m)
+    same = plan.bone_slot == par_slot
+    q[:, same] = (1.0, 0.0, 0.0, 0.0)
+    return continuous_quats(q)
+
+
+def bone_heads(plan: Plan, table: np.ndarray, root_head: np.ndarray) -> np.ndarray:
+    """Posed heads ``(T, B, 3)``; ``root_head`` ``(T, 3)`` is the root bone's posed head."""
+    rest = plan.rest
+    heads = np.empty((len(table), len(rest.names), 3))
+    for i in rest.order():
+        p = rest.parents[i]
+        if i == plan.root:
+            heads[:, i] = root_head
+        elif p < 0:
+            heads[:, i] = rest.heads[i]
+        else:
+            v = rest.heads[i] - rest.heads[p]
+            heads[:, i] = heads[:, p] + np.einsum("tij,j->ti", table[:, plan.bone_slot[p]], v)
+    return heads
+
+
+def rig_points(plan: Plan, table: np.ndarray, heads: np.ndarray) -> np.ndarray:
+    """Posed NTU joint points on the rig ``(T, 25, 3)`` (nan where the rig has none)."""
+    rest = plan.rest
+    pts = np.full((len(table), len(NTU_JOINTS), 3), np.nan)
+    for j, (b, f) in plan.point_src.items():
+        v = f * (rest.tails[b] - rest.heads[b])
+        pts[:, J[j]] = heads[:, b] + np.einsum("tij,j->ti", table[:, plan.bone_slot[b]], v)
+    return pts
+
+
+def retarget(
+    joints,
+    rest: RigRest,
+    preset: Preset | str,
+    root_motion: bool = True,
+    in_place: bool = False,
+    foot_lock: bool = True,
+    scale="auto",
+    fps: float = 30.0,
+) -> RetargetResult:
+    """Retarget NTU-25 joint positions onto an armature.
+
+    :param joints: ``(T, 25, 3)`` metres, Z up, in the armature's space (world space when the
+        armature object has no transform).
+    :param rest: the target's rest pose.
+    :param preset: a :class:`Preset` (``load_preset`` / ``auto_map``) or a preset name or path.
+    :param root_motion: move the root bone along the source's pelvis path.
+    :param in_place: remove the horizontal part of the root motion (keep the vertical).
+    :param foot_lock: detect foot contacts and remove sliding (root height and leg IK).
+    :param scale: ``"auto"`` (target leg length / source leg length) or a number: armature units
+        per source metre for the root path.
+    :param fps: frame rate of ``joints`` (contact speed threshold and skating in m/s).
+    """
+    x = check_joints(joints)
+    plan = make_plan(rest, load_preset(preset))
+    table, refs = solve_world(plan, x)
+
+    src_leg = contact.source_leg_length(x)
+    s = plan.leg_length / src_leg if scale == "auto" else float(scale)
+    if not np.isfinite(s) or s <= 0:
+        raise ValueError(f"scale must be a positive number or 'auto', got {scale!r}")
+    g_src = contact.source_ground(x)
+    target = s * (x[:, J["SpineBase"]] - [0.0, 0.0, g_src]) + [0.0, 0.0, plan.ground]
+    sb_rest = plan.points[J["SpineBase"]]
+    if not np.isfinite(sb_rest).all():
+        sb_rest = plan.rest.heads[plan.root]
+    if in_place or not root_motion:
+        target[:, :2] = sb_rest[:2]
+    if not root_motion:
+        target[:, 2] = sb_rest[2]
+    root_d = table[:, plan.bone_slot[plan.root]]
+    root_head = target + np.einsum("tij,j->ti", root_d, plan.rest.heads[plan.root] - sb_rest)
+
+    report = {"scale": s, "source_leg_length": src_leg, "target_leg_length": plan.leg_length}
+    report["frames"] = len(x)
+    report["mapped_bones"] = int(sum(len(rp.chain) for rp in plan.roles))
+    report["unmapped_roles"] = [
+        r for r in ("pelvis", "spine", "chest") if r not in plan.preset.roles
+    ]
+    if foot_lock and root_motion:
+        table, root_head, lock_report = contact.lock_feet(
+            plan, x, table, refs, root_head, s, g_src, fps
+        )
+        report.update(lock_report)
+    rot_root = plan.rest.matrices[plan.root, :3, :3]
+    loc = (root_head - plan.rest.heads[plan.root]) @ rot_root  # R^T v per frame
+    if not root_motion:
+        loc[:] = 0.0
+    quats = local_rotations(plan, table)
+    world = table[:, plan.bone_slot]
+    return RetargetResult(
+        list(plan.rest.names), quats, loc, plan.rest.names[plan.root], report, world
+    )
+
+
+def retarget_plan(rest: RigRest, preset) -> Plan:
+    """The precomputed rig analysis (rest points, chains) used by :func:`retarget`."""
+    return make_plan(rest, load_preset(preset))
