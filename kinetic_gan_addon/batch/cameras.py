@@ -1,0 +1,74 @@
+"""Camera placement, intrinsics and projection (numpy only), in the OpenCV convention.
+
+Conventions (also in docs/BATCH.md):
+
+- ``K`` is the 3×3 OpenCV intrinsic matrix for a ``W×H`` image with square pixels and the
+  principal point at the image centre: ``fx = fy = focal_mm / sensor_width_mm · W``,
+  ``cx = W/2 − 0.5``, ``cy = H/2 − 0.5``. Pixel ``(u, v)`` has its origin at the *centre* of the
+  top-left pixel, ``u`` to the right, ``v`` down (OpenCV); the image spans ``[−0.5, W−0.5]``.
+- The extrinsic ``E`` is the 4×4 world→camera matrix ``[R | t]`` of the OpenCV camera frame:
+  ``x`` right, ``y`` down, ``z`` forward (the viewing direction). A world point ``p`` (metres,
+  Blender's Z-up world) maps to ``c = R p + t`` and to pixels ``u = fx cx/cz + cx`` etc.
+- Blender's camera looks along its −Z with +Y up, so its ``matrix_world`` is
+  ``inv(E) @ diag(1, −1, −1, 1)``.
+"""
+
+import math
+
+import numpy as np
+
+_CV_TO_BLENDER = np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def intrinsics(focal_mm: float, sensor_mm: float, width: int, height: int) -> np.ndarray:
+    """(3, 3) OpenCV ``K`` for a horizontal sensor fit."""
+    f = focal_mm / sensor_mm * width
+    return np.array([[f, 0.0, width / 2 - 0.5], [0.0, f, height / 2 - 0.5], [0.0, 0.0, 1.0]])
+
+
+def look_at(target, azimuth_deg: float, elevation_deg: float, distance: float) -> np.ndarray:
+    """(4, 4) world→camera OpenCV extrinsic of a camera ``distance`` m from ``target``.
+
+    Azimuth 0 puts the camera on +Y of the target (in front of a character facing +Y); positive
+    azimuth turns it counter-clockwise seen from above. Elevation is the angle above the horizon.
+    """
+    target = np.asarray(target, dtype=np.float64)
+    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
+    offset = np.array([-math.sin(az) * math.cos(el), math.cos(az) * math.cos(el), math.sin(el)])
+    position = target + distance * offset
+    forward = -offset
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    rot = np.stack([right, down, forward])  # rows: camera axes in world coordinates
+    ext = np.eye(4)
+    ext[:3, :3] = rot
+    ext[:3, 3] = -rot @ position
+    return ext
+
+
+def blender_matrix_world(extrinsic: np.ndarray) -> np.ndarray:
+    """(4, 4) Blender camera ``matrix_world`` for an OpenCV world→camera extrinsic."""
+    return np.linalg.inv(extrinsic) @ _CV_TO_BLENDER
+
+
+def to_camera(points: np.ndarray, extrinsic: np.ndarray) -> np.ndarray:
+    """(..., 3) world points → (..., 3) OpenCV camera coordinates."""
+    return points @ extrinsic[:3, :3].T + extrinsic[:3, 3]
+
+
+def project(points: np.ndarray, K: np.ndarray, extrinsic: np.ndarray, width: int, height: int):
+    """Project world points.
+
+    :param points: (T, V, 3) world metres.
+    :returns: ``(uv, in_frame, cam)``: (T, V, 2) pixels (OpenCV), (T, V) bool — in front of the
+        camera and inside the image —, and (T, V, 3) camera coordinates.
+    """
+    cam = to_camera(np.asarray(points, dtype=np.float64), extrinsic)
+    z = cam[..., 2]
+    safe = np.where(np.abs(z) < 1e-9, 1e-9, z)
+    u = K[0, 0] * cam[..., 0] / safe + K[0, 2]
+    v = K[1, 1] * cam[..., 1] / safe + K[1, 2]
+    uv = np.stack([u, v], axis=-1)
+    in_frame = (z > 0) & (u >= -0.5) & (u <= width - 0.5) & (v >= -0.5) & (v <= height - 0.5)
+    return uv, in_frame, cam

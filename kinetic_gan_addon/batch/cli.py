@@ -1,0 +1,54 @@
+"""Command line of the batch renderer, shared by ``python -m`` and the Blender entry script."""
+
+import argparse
+import sys
+
+from .spec import SpecError
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="python -m kinetic_gan_addon.batch",
+        description="Render labelled synthetic action videos from a TOML spec (docs/BATCH.md).",
+    )
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("render", help="render a data set")
+    r.add_argument("spec", help="the spec file (TOML)")
+    r.add_argument("--out", required=True, help="output folder (resumes what is there)")
+    r.add_argument("--dry-run", action="store_true", help="print the plan and exit; write nothing")
+    r.add_argument("--shard", metavar="i/N", help="render only shard i of N (1-based)")
+    b = sub.add_parser("bench", help="clips/hour and overhead over the bare engine render")
+    b.add_argument("--spec", help="spec to benchmark (default: a built-in 320x240 Workbench spec)")
+    b.add_argument("--clips", type=int, default=4, help="clips to render (default 4)")
+    b.add_argument("--out", help="keep the output here (default: a temporary folder)")
+    return ap
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        if args.command == "render":
+            from . import driver
+
+            if args.dry_run:
+                driver.describe(driver.prepare(args.spec, args.shard))
+                return 0
+            summary = driver.render(args.spec, args.out, args.shard)
+            return 130 if summary["stopped_by"] else 0
+        from . import bench
+
+        bench.main(args)
+        return 0
+    except SpecError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:
+        if str(exc).startswith("--shard"):
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        raise
+    except KeyboardInterrupt:
+        print(
+            "interrupted: the clip in progress was discarded; run again to resume", file=sys.stderr
+        )
+        return 130

@@ -1,0 +1,138 @@
+"""Everything of a clip except its pixels: cameras, labels, joint files, NTU skeletons (no bpy).
+
+:func:`clip_cameras` places each view of a plan item around the clip's motion;
+:func:`write_clip_data` writes ``labels.json``, ``joints3d.npy``, ``joints2d_C…npy`` (+ in-frame
+flags) and ``S…C….skeleton`` into a staging folder (the caller renames them into place).
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..deps import submodule
+from . import files
+from .cameras import look_at, project, to_camera
+from .motion import ModelInfo
+from .plan import CameraPlan, PlanItem
+from .spec import Spec
+
+LABELS_VERSION = 1
+SPINE_BASE = 0
+
+
+@dataclass(frozen=True)
+class View:
+    camera: CameraPlan
+    K: np.ndarray  # (3, 3)
+    extrinsic: np.ndarray  # (4, 4) world→camera, OpenCV
+    name: str  # sample name S…C…P…R…A…
+
+
+def clip_cameras(item: PlanItem, joints: np.ndarray, resolution) -> list[View]:
+    """Static cameras aimed at ``height`` m over the clip's mean SpineBase position."""
+    root = joints[:, SPINE_BASE].mean(axis=0)
+    views = []
+    for cam in item.cameras:
+        target = np.array([root[0], root[1], cam.height])
+        ext = look_at(target, cam.azimuth, cam.elevation, cam.distance)
+        views.append(View(cam, cam.K(*resolution), ext, item.video_name(cam)))
+    return views
+
+
+def labels(item: PlanItem, spec: Spec, info: ModelInfo, views: list[View], character: dict) -> dict:
+    w, h = spec.resolution
+    return {
+        "version": LABELS_VERSION,
+        "clip": item.name,
+        "class_id": item.class_id,
+        "class_name": item.class_name,
+        "replication": item.rep,
+        "seed": item.seed,
+        "psi": item.psi,
+        "model": {
+            "id": info.model_id,
+            "hash": info.model_hash,
+            "fps": info.fps,
+            "t_size": info.t_size,
+        },
+        "fps": item.fps,
+        "frames": item.frames,
+        "resolution": [w, h],
+        "character": character,
+        "lighting": {
+            "sun_strength": item.lighting.sun_strength,
+            "sun_azimuth": item.lighting.sun_azimuth,
+            "sun_elevation": item.lighting.sun_elevation,
+            "background_rgb": list(item.lighting.background),
+        },
+        "engine": spec.engine,
+        "camera_convention": "opencv: x right, y down, z forward; pixel centres at integers",
+        "cameras": [
+            {
+                "name": v.name,
+                "index": v.camera.index,
+                "azimuth": v.camera.azimuth,
+                "elevation": v.camera.elevation,
+                "distance": v.camera.distance,
+                "height": v.camera.height,
+                "focal_length_mm": v.camera.focal_length,
+                "sensor_width_mm": v.camera.sensor_width,
+                "K": v.K.tolist(),
+                "extrinsics": [v.extrinsic.tolist()] * item.frames,
+            }
+            for v in views
+        ],
+    }
+
+
+def skeleton_text(
+    joints: np.ndarray, view: View, uv: np.ndarray, in_frame: np.ndarray, path: str
+) -> str:
+    """NTU ``.skeleton`` text: Kinect camera metres (x left, y up, z forward) and the pixel
+    coordinates of this render as both depth and colour coordinates."""
+    ntu = submodule("model_runtime.data.ntu_skeleton")
+    cam = to_camera(joints, view.extrinsic)
+    kinect = np.stack([-cam[..., 0], -cam[..., 1], cam[..., 2]], axis=-1)
+    frames = []
+    for t in range(len(joints)):
+        body = ntu.body_from_xyz(kinect[t], body_id=1)
+        body.joints[:, 3:5] = uv[t]
+        body.joints[:, 5:7] = uv[t]
+        body.joints[:, 11] = np.where(in_frame[t], 2.0, 0.0)
+        frames.append([body])
+    return ntu.format_skeleton(frames, path)
+
+
+def write_clip_data(
+    stage: Path,
+    item: PlanItem,
+    spec: Spec,
+    info: ModelInfo,
+    joints: np.ndarray,
+    views: list[View],
+    character: dict,
+    rig_joints: np.ndarray | None = None,
+) -> list[str]:
+    """Write the clip's label files into ``stage``; returns their names."""
+    w, h = spec.resolution
+    names = []
+    files.write_json(stage / "labels.json", labels(item, spec, info, views, character))
+    names.append("labels.json")
+    files.write_npy(stage / "joints3d.npy", joints.astype(np.float32))
+    names.append("joints3d.npy")
+    if rig_joints is not None:
+        files.write_npy(stage / "rig_joints3d.npy", rig_joints.astype(np.float32))
+        names.append("rig_joints3d.npy")
+    for view in views:
+        uv, in_frame, _ = project(joints, view.K, view.extrinsic, w, h)
+        c = f"C{view.camera.index:03d}"
+        files.write_npy(stage / f"joints2d_{c}.npy", uv.astype(np.float32))
+        files.write_npy(stage / f"joints2d_{c}_inframe.npy", in_frame)
+        names += [f"joints2d_{c}.npy", f"joints2d_{c}_inframe.npy"]
+        if spec.skeleton:
+            fname = f"{view.name}.skeleton"
+            text = skeleton_text(joints, view, uv, in_frame, fname)
+            files.write_bytes(stage / fname, text.encode("ascii"))
+            names.append(fname)
+    return names

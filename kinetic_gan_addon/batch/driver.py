@@ -1,0 +1,241 @@
+"""The local batch driver: validate, plan, skip finished clips, render the rest, finish the set.
+
+Order of work, so that a bad spec writes nothing and a killed run loses at most one clip:
+
+1. parse and validate the spec, load the model, check the classes and the clip length, build
+   the scene (a user character's file and armature are checked here) — nothing written yet;
+2. create the output folder, delete temporary files of dead runs, read the manifest and keep
+   clips whose files still match their row;
+3. render each remaining clip of this shard (:func:`worker.render_clip`) and append its row;
+4. when the whole plan is done, rewrite the manifest in plan order and write the data-set files
+   (PYSKL annotations, contact sheet).
+
+SIGINT / SIGTERM set a flag; the run stops after the clip in progress (a second signal stops at
+once, discarding that clip). The manifest is written only here, never by a worker.
+"""
+
+import dataclasses
+import json
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import files, manifest, motion, png, pyskl
+from .plan import PlanItem, build_plan, estimate_seconds, parse_shard, shard
+from .progress import Progress
+from .spec import Spec, check_classes, parse_spec
+
+SPEC_RECORD = "spec.json"
+CONTACT_SHEET = "contact_sheet.png"
+
+
+class Stop:
+    """SIGINT/SIGTERM handling: the first signal asks to stop after the current clip."""
+
+    def __init__(self, stream):
+        self.requested = None
+        self.stream = stream
+        self._old = {}
+
+    def _handle(self, signum, frame):
+        if self.requested is not None:
+            raise KeyboardInterrupt
+        self.requested = signal.Signals(signum).name
+        print(
+            f"\n{self.requested}: stopping after the clip in progress", file=self.stream, flush=True
+        )
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+@dataclasses.dataclass
+class Prepared:
+    spec: Spec
+    info: motion.ModelInfo
+    plan: list[PlanItem]
+    mine: list[PlanItem]
+
+
+def prepare(spec_path: str | Path, shard_text: str | None = None) -> Prepared:
+    """Steps that write nothing: spec, model, classes, length and plan."""
+    spec = parse_spec(spec_path)
+    _, info = motion.load(spec)
+    class_ids = check_classes(spec, info.class_names)
+    motion.check_length(spec, info)
+    plan = build_plan(spec, info.class_names, class_ids)
+    mine = plan if shard_text is None else shard(plan, *parse_shard(shard_text))
+    return Prepared(spec, info, plan, mine)
+
+
+def describe(p: Prepared, stream=sys.stdout) -> None:
+    """The ``--dry-run`` report: clips, cameras, frames and an estimate of the time."""
+    spec = p.spec
+    w, h = spec.resolution
+    n_frames = len(p.mine) * spec.frames * len(spec.cameras)
+    print(f"spec      {spec.path}", file=stream)
+    print(f"model     {spec.model} (classes: {', '.join(p.info.class_names)})", file=stream)
+    print(
+        f"clips     {len(p.mine)} of {len(p.plan)} ({spec.clips_per_class} per class), "
+        f"{len(spec.cameras)} cameras, {spec.frames} frames at {spec.fps:g} fps, {w}x{h}, {spec.engine}",
+        file=stream,
+    )
+    for item in p.mine:
+        cams = " ".join(f"C{c.index:03d}@{c.azimuth:+.1f}°" for c in item.cameras)
+        print(
+            f"  {item.name}  {item.class_name:<16} seed {item.seed:<6} psi {item.psi:.3f}  {cams}",
+            file=stream,
+        )
+    print(f"frames    {n_frames} to render", file=stream)
+    print(f"estimate  ~{estimate_seconds(spec, len(p.mine)):.0f} s", file=stream)
+
+
+def preview_names(plan: list[PlanItem], count: int) -> set[str]:
+    """The clips shown on the contact sheet: ``count`` spread evenly over the plan."""
+    if not plan or count <= 0:
+        return set()
+    idx = np.unique(np.round(np.linspace(0, len(plan) - 1, min(count, len(plan)))).astype(int))
+    return {plan[i].name for i in idx}
+
+
+def _spec_record(spec: Spec) -> dict:
+    d = dataclasses.asdict(spec)
+    d.pop("path")
+    return json.loads(json.dumps(d))
+
+
+def _check_out_dir(out: Path, spec: Spec) -> None:
+    record = out / SPEC_RECORD
+    want = _spec_record(spec)
+    if record.is_file():
+        have = json.loads(record.read_text("utf-8"))
+        if have != want:
+            changed = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+            raise SystemExit(
+                f"{out} holds a data set made from a different spec (differs in: {', '.join(changed)}); "
+                "use a new --out folder"
+            )
+    else:
+        files.write_json(record, want)
+
+
+def _row(item: PlanItem, entries: list[dict]) -> dict:
+    return {
+        "clip": item.name,
+        "class_id": item.class_id,
+        "class_name": item.class_name,
+        "replication": item.rep,
+        "seed": item.seed,
+        "psi": item.psi,
+        "frames": item.frames,
+        "samples": [item.video_name(c) for c in item.cameras],
+        "files": entries,
+    }
+
+
+def finish(out: Path, p: Prepared) -> list[Path]:
+    """Data-set files, once every clip of the plan has its row. Returns what was written."""
+    names = [item.name for item in p.plan]
+    if not manifest.finalize(out, names):
+        return []
+    written = [manifest.path_of(out)]
+    if p.spec.pyskl:
+        written += pyskl.write(out, names, p.spec.val_fraction)
+    if p.spec.contact_sheet:
+        tiles = [
+            png.read(out / "clips" / n / "preview.png")
+            for n in names
+            if (out / "clips" / n / "preview.png").is_file()
+        ]
+        if tiles:
+            written.append(png.write(out / CONTACT_SHEET, png.contact_sheet(tiles)))
+    return written
+
+
+def render(spec_path, out, shard_text=None, stream=sys.stderr) -> dict:
+    """Render (the shard of) a spec into ``out``; returns the summary."""
+    t0 = time.perf_counter()
+    p = prepare(spec_path, shard_text)
+    from . import worker  # bpy from here on
+
+    engine_worker = worker.worker_for(p.spec)  # builds the scene: checks the character file
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    _check_out_dir(out, p.spec)
+    for stale in files.remove_stale(out):
+        print(f"removed unfinished {stale.relative_to(out)}", file=stream)
+    rows = manifest.read(out)
+    todo = [
+        it for it in p.mine if not (it.name in rows and manifest.row_is_valid(out, rows[it.name]))
+    ]
+    skipped = len(p.mine) - len(todo)
+    previews = preview_names(p.plan, p.spec.contact_sheet_clips if p.spec.contact_sheet else 0)
+    frames_per_clip = p.spec.frames * len(p.spec.cameras)
+    progress = Progress(len(todo), frames_per_clip, stream)
+    if skipped:
+        print(f"{skipped} clip(s) already finished, skipped", file=stream)
+    done = 0
+    setup_s = time.perf_counter() - t0
+    render_start = engine_worker.render_seconds
+    t_loop = time.perf_counter()
+    stopped = None
+    with Stop(stream) as stop:
+        for item in todo:
+            if stop.requested:
+                break
+            entries = worker.render_clip(item, out, p.spec, preview=item.name in previews)
+            manifest.append(out, _row(item, entries))
+            done += 1
+            progress.update(done, item.name)
+        stopped = stop.requested
+    loop_s = time.perf_counter() - t_loop
+    progress.close()
+    written = [] if stopped else finish(out, p)
+    summary = {
+        "clips_rendered": done,
+        "clips_skipped": skipped,
+        "clips_in_plan": len(p.plan),
+        "frames_rendered": done * frames_per_clip,
+        "setup_s": round(setup_s, 3),
+        "render_loop_s": round(loop_s, 3),
+        "engine_s": round(engine_worker.render_seconds - render_start, 3),
+        "wall_s": round(time.perf_counter() - t0, 3),
+        "frames_per_s": round(done * frames_per_clip / loop_s, 2) if loop_s > 0 and done else 0.0,
+        "engine": engine_worker.engine,
+        "stopped_by": stopped,
+        "complete": bool(written),
+        "out": str(out),
+    }
+    _print_summary(summary, out, written, stream)
+    return summary
+
+
+def _print_summary(s: dict, out: Path, written: list[Path], stream) -> None:
+    print(
+        f"{s['clips_rendered']} clip(s) rendered, {s['clips_skipped']} skipped, "
+        f"{s['frames_rendered']} frames in {s['wall_s']:.1f} s "
+        f"({s['frames_per_s']:.1f} frames/s, set-up {s['setup_s']:.1f} s, engine {s['engine']})",
+        file=stream,
+    )
+    if s["stopped_by"]:
+        print(f"stopped by {s['stopped_by']}: run the same command again to resume", file=stream)
+    elif written:
+        print(f"data set complete: {out.resolve()}", file=stream)
+        print(f"  manifest      {manifest.path_of(out)}", file=stream)
+        print(f"  clips         {out / 'clips'}/<clip>/ (videos, labels.json, joints)", file=stream)
+        for p in written[1:]:
+            print(f"  {p.name:<13} {p}", file=stream)
+    else:
+        print(
+            "this shard is done; the data-set files are written by the run that finishes the last clip",
+            file=stream,
+        )

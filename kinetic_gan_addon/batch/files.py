@@ -1,0 +1,106 @@
+"""Atomic file writing: every file goes to a temporary name in its folder, then is renamed.
+
+Temporary names are ``.<name>.<pid>.partial`` (files) and ``.<name>.<pid>.partial/`` (folders),
+so a run can tell its own from those a killed run left behind (:func:`remove_stale`).
+"""
+
+import hashlib
+import io
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+PARTIAL = ".partial"
+
+
+def temp_path(path: Path) -> Path:
+    return path.with_name(f".{path.name}.{os.getpid()}{PARTIAL}")
+
+
+def _owner_alive(name: str) -> bool:
+    """Whether the process whose pid is in a temporary name is still running."""
+    try:
+        pid = int(name[: -len(PARTIAL)].rsplit(".", 1)[1])
+    except (IndexError, ValueError):
+        return False
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale(root: Path) -> list[Path]:
+    """Delete temporary files and folders under ``root`` whose writing process has died."""
+    removed = []
+    if not root.is_dir():
+        return removed
+    for dirpath, dirnames, filenames in os.walk(root):
+        for name in list(dirnames) + filenames:
+            if name.startswith(".") and name.endswith(PARTIAL) and not _owner_alive(name):
+                p = Path(dirpath) / name
+                if p.is_dir():
+                    shutil.rmtree(p)
+                    dirnames.remove(name)
+                else:
+                    p.unlink()
+                removed.append(p)
+    return removed
+
+
+def fsync_dir(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_bytes(path: Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (temporary name, fsync, rename)."""
+    path = Path(path)
+    tmp = temp_path(path)
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def move_into_place(src: Path, dst: Path) -> Path:
+    """Rename a finished temporary file onto its final name (fsynced first)."""
+    with open(src, "rb+") as fh:
+        os.fsync(fh.fileno())
+    os.replace(src, dst)
+    return dst
+
+
+def json_bytes(obj) -> bytes:
+    """Canonical JSON: sorted keys, two-space indent, trailing newline."""
+    return (json.dumps(obj, indent=2, sort_keys=True, ensure_ascii=False) + "\n").encode("utf-8")
+
+
+def write_json(path: Path, obj) -> Path:
+    return write_bytes(path, json_bytes(obj))
+
+
+def write_npy(path: Path, array: np.ndarray) -> Path:
+    buf = io.BytesIO()
+    np.save(buf, np.ascontiguousarray(array), allow_pickle=False)
+    return write_bytes(path, buf.getvalue())
+
+
+def sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -1,0 +1,71 @@
+"""Load the generator once and make the (T, 25, 3) joints of a plan item (numpy, no bpy)."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..deps import model_runtime
+from .spec import Spec, SpecError
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    class_names: list[str]
+    fps: float
+    t_size: int
+    model_id: str
+    model_hash: str
+
+
+def _config_value(config, name, default=None):
+    if isinstance(config, dict):
+        return config.get(name, default)
+    return getattr(config, name, default)
+
+
+def load(spec: Spec):
+    """The spec's generator and its :class:`ModelInfo`; an unreadable model is a SpecError."""
+    path = spec.model if spec.model == "default" else str(spec.resolved_path(spec.model))
+    try:
+        g = model_runtime.load_generator(path, backend=spec.backend, t_size=spec.t_size)
+    except (OSError, ValueError, KeyError) as exc:
+        raise SpecError(f"{spec.path}: model.path: cannot load {path}: {exc}") from exc
+    cfg = g.config
+    names = list(getattr(g, "classes", None) or _config_value(cfg, "class_names"))
+    info = ModelInfo(
+        class_names=names,
+        fps=float(_config_value(cfg, "fps", 30.0)),
+        t_size=int(_config_value(cfg, "t_size")),
+        model_id=str(getattr(g, "model_id", "") or ""),
+        model_hash=str(getattr(g, "model_hash", "") or getattr(g, "hash", "") or ""),
+    )
+    return g, info
+
+
+def check_length(spec: Spec, info: ModelInfo) -> None:
+    """The spec's frames at its fps must fit in the model's T frames at the model's fps."""
+    needed = (spec.frames - 1) / spec.fps
+    available = (info.t_size - 1) / info.fps
+    if needed > available + 1e-9:
+        most = int(available * spec.fps) + 1
+        raise SpecError(
+            f"{spec.path}: motion.frames: {spec.frames} frames at {spec.fps:g} fps is longer than "
+            f"the model's {info.t_size} frames at {info.fps:g} fps (at most {most})"
+        )
+
+
+def resample(joints: np.ndarray, src_fps: float, dst_fps: float, frames: int) -> np.ndarray:
+    """The first ``frames`` frames at ``dst_fps`` of (T, V, 3) joints at ``src_fps`` (linear)."""
+    t_dst = np.arange(frames) / dst_fps
+    pos = np.clip(t_dst * src_fps, 0, joints.shape[0] - 1)
+    lo = np.minimum(np.floor(pos).astype(np.int64), max(joints.shape[0] - 2, 0))
+    w = (pos - lo)[:, None, None]
+    hi = np.minimum(lo + 1, joints.shape[0] - 1)
+    return joints[lo] * (1.0 - w) + joints[hi] * w
+
+
+def clip_joints(g, info: ModelInfo, class_id: int, seed: int, psi: float, frames: int, fps: float):
+    """(frames, 25, 3) float64 world metres for one clip (a batch of one: shard-independent)."""
+    out = g.generate(np.array([class_id]), seeds=[seed], psi=psi)  # (1, C, T, V)
+    joints = np.asarray(g.to_joints(out), dtype=np.float64)[0]  # (T, V, 3)
+    return resample(joints, info.fps, fps, frames)

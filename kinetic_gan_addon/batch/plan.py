@@ -1,0 +1,172 @@
+"""The render plan: one :class:`PlanItem` per clip, fully determined by the spec (numpy only).
+
+Every random choice of a clip (ψ, camera jitter, lighting, background) comes from a numpy
+generator seeded with ``(spec seed, class id, replication)``, and the motion from the clip seed
+``spec seed + replication − 1``; nothing depends on the order in which clips are rendered, so
+every shard split and every resumed run produces the same clips.
+
+Names (NTU RGB+D style, see docs/BATCH.md): a clip is ``S{setup}P{performer}R{rep}A{action}``
+and its video from camera ``c`` is ``S{setup}C{c}P{performer}R{rep}A{action}``, every number
+1-based and at least three digits wide (``A`` = class id + 1, ``P`` = character, 001 for the
+mannequin; the clip seed is ``spec seed + R − 1``).
+"""
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .cameras import intrinsics
+from .spec import Spec
+
+
+@dataclass(frozen=True)
+class CameraPlan:
+    index: int  # 1-based, the C of the name
+    azimuth: float
+    elevation: float
+    distance: float
+    height: float
+    focal_length: float
+    sensor_width: float
+
+    def K(self, width: int, height: int) -> np.ndarray:
+        return intrinsics(self.focal_length, self.sensor_width, width, height)
+
+
+@dataclass(frozen=True)
+class Lighting:
+    sun_strength: float
+    sun_azimuth: float
+    sun_elevation: float
+    background: tuple[float, float, float]  # linear RGB
+
+
+@dataclass(frozen=True)
+class PlanItem:
+    """One clip: everything a worker needs besides the spec (plain data, picklable)."""
+
+    index: int  # position in the full plan
+    name: str  # clip name, S…P…R…A…
+    class_id: int
+    class_name: str
+    rep: int  # 1-based replication within the class
+    seed: int
+    psi: float
+    frames: int
+    fps: float
+    cameras: tuple[CameraPlan, ...]
+    lighting: Lighting
+
+    def video_name(self, camera: CameraPlan) -> str:
+        return sample_name(self.name, camera.index)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _num(value: int) -> str:
+    return f"{value:03d}"
+
+
+def clip_name(setup: int, performer: int, rep: int, class_id: int) -> str:
+    return f"S{_num(setup)}P{_num(performer)}R{_num(rep)}A{_num(class_id + 1)}"
+
+
+def sample_name(clip: str, camera_index: int) -> str:
+    """Insert the camera into a clip name: ``S001P001R001A001`` → ``S001C002P001R001A001``."""
+    s, rest = clip.split("P", 1)
+    return f"{s}C{_num(camera_index)}P{rest}"
+
+
+def _uniform(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
+    lo, hi = lo_hi
+    return float(lo) if lo == hi else float(rng.uniform(lo, hi))
+
+
+def _jittered(rng: np.random.Generator, base: float, half_width: float) -> float:
+    return float(base) if half_width == 0 else float(base + rng.uniform(-half_width, half_width))
+
+
+def _hsv_to_rgb(h: float, s: float, v: float) -> tuple[float, float, float]:
+    i = int(h * 6.0) % 6
+    f = h * 6.0 - math.floor(h * 6.0)
+    p, q, t = v * (1 - s), v * (1 - s * f), v * (1 - s * (1 - f))
+    r, g, b = [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)][i]
+    return (round(r, 6), round(g, 6), round(b, 6))
+
+
+def build_plan(spec: Spec, class_names: list[str], class_ids: list[int]) -> list[PlanItem]:
+    """All clips of the spec, class by class (in spec order), replication by replication."""
+    items = []
+    for class_id in class_ids:
+        for rep in range(1, spec.clips_per_class + 1):
+            rng = np.random.default_rng([abs(spec.seed), class_id, rep, 0 if spec.seed >= 0 else 1])
+            psi = round(_uniform(rng, spec.psi), 6)
+            cameras = []
+            for c, cam in enumerate(spec.cameras, 1):
+                j = cam.jitter
+                cameras.append(
+                    CameraPlan(
+                        index=c,
+                        azimuth=round(_jittered(rng, cam.azimuth, j.azimuth), 6),
+                        elevation=round(_jittered(rng, cam.elevation, j.elevation), 6),
+                        distance=round(_jittered(rng, cam.distance, j.distance), 6),
+                        height=round(_jittered(rng, cam.height, j.height), 6),
+                        focal_length=round(_jittered(rng, cam.focal_length, j.focal_length), 6),
+                        sensor_width=cam.sensor_width,
+                    )
+                )
+            hue = float(rng.uniform(0.0, 1.0))
+            lighting = Lighting(
+                sun_strength=round(_uniform(rng, spec.sun_strength), 6),
+                sun_azimuth=round(_uniform(rng, spec.sun_azimuth), 6),
+                sun_elevation=round(_uniform(rng, spec.sun_elevation), 6),
+                background=_hsv_to_rgb(
+                    hue,
+                    _uniform(rng, spec.background_saturation),
+                    _uniform(rng, spec.background_value),
+                ),
+            )
+            items.append(
+                PlanItem(
+                    index=len(items),
+                    name=clip_name(spec.setup, 1, rep, class_id),
+                    class_id=class_id,
+                    class_name=class_names[class_id],
+                    rep=rep,
+                    seed=spec.seed + rep - 1,
+                    psi=psi,
+                    frames=spec.frames,
+                    fps=spec.fps,
+                    cameras=tuple(cameras),
+                    lighting=lighting,
+                )
+            )
+    return items
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """``"i/N"`` → ``(i, N)`` with 1 ≤ i ≤ N."""
+    try:
+        i, n = (int(v) for v in text.split("/"))
+    except ValueError:
+        raise ValueError(f"--shard: expected i/N such as 1/4, got {text!r}") from None
+    if not 1 <= i <= n:
+        raise ValueError(f"--shard: expected 1 ≤ i ≤ N, got {text!r}")
+    return i, n
+
+
+def shard(items: list[PlanItem], i: int, n: int) -> list[PlanItem]:
+    """Shard ``i`` of ``n`` (1-based): every n-th clip, so shards get similar work."""
+    return [item for item in items if item.index % n == i - 1]
+
+
+def estimate_seconds(spec: Spec, n_clips: int, frame_s: float | None = None) -> float:
+    """A rough time estimate: per-frame render cost scaled by pixels, plus per-clip set-up."""
+    if frame_s is None:
+        base = {"BLENDER_WORKBENCH": 0.035, "CYCLES": 0.6, "BLENDER_EEVEE": 0.15}
+        per = base.get(spec.engine, 0.15) * (spec.resolution[0] * spec.resolution[1]) / (320 * 240)
+        frame_s = max(per, 0.01)
+    frames = n_clips * spec.frames * len(spec.cameras)
+    return frames * frame_s + n_clips * 0.5

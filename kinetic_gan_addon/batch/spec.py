@@ -1,0 +1,369 @@
+"""The batch spec: a TOML file, parsed and validated completely before anything is written.
+
+Every table and field is listed in :data:`SCHEMA` with its default; an unknown table or field, a
+value of the wrong type or out of range is a :class:`SpecError` whose message names the file,
+the field (``render.resolution``) and, where it can be found, the line. See docs/BATCH.md for
+the meaning of each field.
+"""
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ENGINES = ("BLENDER_WORKBENCH", "BLENDER_EEVEE", "BLENDER_EEVEE_NEXT", "CYCLES")
+VIDEO_FORMATS = ("mp4", "png", "none")
+# The three NTU-like views (azimuth in degrees) used when the spec has no [[cameras]].
+DEFAULT_AZIMUTHS = (-45.0, 0.0, 45.0)
+
+
+class SpecError(ValueError):
+    """A spec problem; the message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class Jitter:
+    """Per-clip uniform jitter half-widths (degrees, metres, millimetres)."""
+
+    azimuth: float = 0.0
+    elevation: float = 0.0
+    distance: float = 0.0
+    height: float = 0.0
+    focal_length: float = 0.0
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """One view. The camera looks at a point ``height`` m above the floor over the clip's mean
+    root position, from ``distance`` m away, ``azimuth`` degrees about +Z from the front (+Y)
+    and ``elevation`` degrees above the horizon."""
+
+    azimuth: float = 0.0
+    elevation: float = 10.0
+    distance: float = 4.5
+    height: float = 1.0
+    focal_length: float = 30.0
+    sensor_width: float = 36.0
+    jitter: Jitter = field(default_factory=Jitter)
+
+
+@dataclass(frozen=True)
+class Spec:
+    path: str
+    # [model]
+    model: str = "default"
+    backend: str = "auto"
+    t_size: int | None = None
+    # [motion]
+    classes: tuple[str, ...] | str = "all"
+    clips_per_class: int = 1
+    seed: int = 0
+    psi: tuple[float, float] = (1.0, 1.0)
+    frames: int = 32
+    fps: float = 30.0
+    # [character]
+    blend: str | None = None
+    armature: str | None = None
+    preset: str = "auto"
+    # [lighting]
+    sun_strength: tuple[float, float] = (2.0, 4.0)
+    sun_azimuth: tuple[float, float] = (0.0, 360.0)
+    sun_elevation: tuple[float, float] = (35.0, 70.0)
+    background_value: tuple[float, float] = (0.15, 0.6)
+    background_saturation: tuple[float, float] = (0.0, 0.3)
+    floor: bool = True
+    # [render]
+    engine: str = "BLENDER_WORKBENCH"
+    samples: int | None = None
+    resolution: tuple[int, int] = (320, 240)
+    # [outputs]
+    video: str = "mp4"
+    skeleton: bool = True
+    pyskl: bool = True
+    contact_sheet: bool = True
+    contact_sheet_clips: int = 16
+    # [dataset]
+    setup: int = 1
+    val_fraction: float = 0.2
+    # [[cameras]]
+    cameras: tuple[CameraSpec, ...] = tuple(CameraSpec(azimuth=a) for a in DEFAULT_AZIMUTHS)
+
+    @property
+    def base_dir(self) -> Path:
+        return Path(self.path).resolve().parent
+
+    def resolved_path(self, value: str) -> Path:
+        """A path from the spec, relative to the spec file's folder."""
+        p = Path(value).expanduser()
+        return p if p.is_absolute() else self.base_dir / p
+
+
+# table -> {field: kind}; kinds are checked by _convert.
+SCHEMA = {
+    "model": {"path": "str", "backend": "str", "t_size": "posint"},
+    "motion": {
+        "classes": "classes",
+        "clips_per_class": "posint",
+        "seed": "int",
+        "psi": "range",
+        "frames": "posint",
+        "fps": "posfloat",
+    },
+    "character": {"blend": "str", "armature": "str", "preset": "str"},
+    "lighting": {
+        "sun_strength": "range",
+        "sun_azimuth": "range",
+        "sun_elevation": "range",
+        "background_value": "range",
+        "background_saturation": "range",
+        "floor": "bool",
+    },
+    "render": {"engine": "str", "samples": "posint", "resolution": "resolution"},
+    "outputs": {
+        "video": "str",
+        "skeleton": "bool",
+        "pyskl": "bool",
+        "contact_sheet": "bool",
+        "contact_sheet_clips": "posint",
+    },
+    "dataset": {"setup": "posint", "val_fraction": "float"},
+}
+CAMERA_FIELDS = {
+    "azimuth": "float",
+    "elevation": "float",
+    "distance": "posfloat",
+    "height": "float",
+    "focal_length": "posfloat",
+    "sensor_width": "posfloat",
+    "jitter": "jitter",
+}
+JITTER_FIELDS = ("azimuth", "elevation", "distance", "height", "focal_length")
+# Spec attribute names where they differ from "<field>".
+_ATTR = {("model", "path"): "model"}
+
+
+class _Reader:
+    def __init__(self, path: Path, text: str):
+        self.path = path
+        self.lines = text.splitlines()
+
+    def line_of(self, table: str, key: str) -> str:
+        """``:LINE`` of ``key = …`` inside ``[table]`` (or ``[[table]]``), if it can be found."""
+        inside = table == ""
+        for i, line in enumerate(self.lines, 1):
+            stripped = line.strip()
+            if stripped.startswith("["):
+                name = stripped.strip("[]").strip()
+                inside = name == table or name.startswith(table + ".")
+                if inside and key == "" and name == table:
+                    return f":{i}"
+            elif inside and key and re.match(rf"{re.escape(key)}\s*=", stripped):
+                return f":{i}"
+        return ""
+
+    def error(self, table: str, key: str, message: str) -> SpecError:
+        where = self.line_of(table.split("[")[0], key)
+        name = f"{table}.{key}" if key else table
+        return SpecError(f"{self.path}{where}: {name}: {message}")
+
+
+def _number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _convert(reader: _Reader, table: str, key: str, kind: str, value):
+    def bad(msg):
+        return reader.error(table, key, f"{msg}, got {value!r}")
+
+    if kind == "str":
+        if not isinstance(value, str) or not value:
+            raise bad("expected a non-empty string")
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise bad("expected true or false")
+        return value
+    if kind in ("int", "posint"):
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise bad("expected an integer")
+        if kind == "posint" and value < 1:
+            raise bad("expected an integer ≥ 1")
+        return value
+    if kind in ("float", "posfloat"):
+        if not _number(value) or not math.isfinite(value):
+            raise bad("expected a number")
+        if kind == "posfloat" and value <= 0:
+            raise bad("expected a number > 0")
+        return float(value)
+    if kind == "range":
+        if _number(value):
+            return (float(value), float(value))
+        if (
+            isinstance(value, list)
+            and len(value) == 2
+            and all(_number(v) for v in value)
+            and value[0] <= value[1]
+        ):
+            return (float(value[0]), float(value[1]))
+        raise bad("expected a number or a range [low, high] with low ≤ high")
+    if kind == "resolution":
+        if (
+            isinstance(value, list)
+            and len(value) == 2
+            and all(
+                isinstance(v, int) and not isinstance(v, bool) and 8 <= v <= 16384 for v in value
+            )
+        ):
+            if any(v % 2 for v in value):
+                raise bad("H.264 needs even width and height")
+            return (value[0], value[1])
+        raise bad("expected [width, height], two integers from 8 to 16384")
+    if kind == "classes":
+        if value == "all":
+            return "all"
+        if isinstance(value, list) and value and all(isinstance(v, str) and v for v in value):
+            if len(set(value)) != len(value):
+                raise bad("class names must not repeat")
+            return tuple(value)
+        raise bad('expected "all" or a list of class names')
+    if kind == "jitter":
+        if not isinstance(value, dict):
+            raise bad("expected a table such as { azimuth = 5, distance = 0.2 }")
+        out = {}
+        for k, v in value.items():
+            if k not in JITTER_FIELDS:
+                raise reader.error(
+                    table, key, f"unknown jitter field {k!r} (known: {', '.join(JITTER_FIELDS)})"
+                )
+            if not _number(v) or v < 0:
+                raise reader.error(table, key, f"jitter {k} must be a number ≥ 0, got {v!r}")
+            out[k] = float(v)
+        return Jitter(**out)
+    raise AssertionError(kind)
+
+
+def parse_spec(path: str | Path) -> Spec:
+    """Read and validate a spec file. Raises :class:`SpecError` naming the file and the field."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SpecError(f"{path}: cannot read the spec: {exc.strerror or exc}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{path}: not valid TOML: {exc}") from exc
+    return spec_from_dict(data, path, text)
+
+
+def spec_from_dict(data: dict, path: str | Path = "<spec>", text: str = "") -> Spec:
+    reader = _Reader(Path(path), text)
+    values: dict = {"path": str(path)}
+    for table, content in data.items():
+        if table == "cameras":
+            continue
+        if table not in SCHEMA:
+            known = ", ".join([*SCHEMA, "cameras"])
+            raise reader.error(table, "", f"unknown table (known: {known})")
+        if not isinstance(content, dict):
+            raise reader.error(table, "", "expected a table")
+        for key, value in content.items():
+            kind = SCHEMA[table].get(key)
+            if kind is None:
+                known = ", ".join(SCHEMA[table])
+                raise reader.error(table, key, f"unknown field (known in [{table}]: {known})")
+            values[_ATTR.get((table, key), key)] = _convert(reader, table, key, kind, value)
+    if "cameras" in data:
+        cams = data["cameras"]
+        if not isinstance(cams, list) or not cams or not all(isinstance(c, dict) for c in cams):
+            raise reader.error("cameras", "", "expected one or more [[cameras]] tables")
+        parsed = []
+        for i, cam in enumerate(cams):
+            fields = {}
+            for key, value in cam.items():
+                kind = CAMERA_FIELDS.get(key)
+                if kind is None:
+                    known = ", ".join(CAMERA_FIELDS)
+                    raise reader.error(f"cameras[{i}]", key, f"unknown field (known: {known})")
+                fields[key] = _convert(reader, f"cameras[{i}]", key, kind, value)
+            spec_cam = CameraSpec(**fields)
+            if abs(spec_cam.elevation) + spec_cam.jitter.elevation >= 89.0:
+                raise reader.error(
+                    f"cameras[{i}]", "elevation", "must stay within ±89° with its jitter"
+                )
+            if spec_cam.distance - spec_cam.jitter.distance <= 0.1:
+                raise reader.error(
+                    f"cameras[{i}]", "distance", "distance minus jitter must be > 0.1 m"
+                )
+            parsed.append(spec_cam)
+        values["cameras"] = tuple(parsed)
+    spec = Spec(**values)
+    _check(reader, spec)
+    return spec
+
+
+def _check(reader: _Reader, spec: Spec) -> None:
+    if spec.engine not in ENGINES:
+        raise reader.error(
+            "render", "engine", f"expected one of {', '.join(ENGINES)}, got {spec.engine!r}"
+        )
+    if spec.video not in VIDEO_FORMATS:
+        raise reader.error(
+            "outputs", "video", f"expected one of {', '.join(VIDEO_FORMATS)}, got {spec.video!r}"
+        )
+    if spec.backend not in ("auto", "numpy", "torch"):
+        raise reader.error(
+            "model", "backend", f'expected "auto", "numpy" or "torch", got {spec.backend!r}'
+        )
+    if not 0.0 <= spec.val_fraction < 1.0:
+        raise reader.error(
+            "dataset", "val_fraction", f"expected 0 ≤ value < 1, got {spec.val_fraction}"
+        )
+    for key in ("background_value", "background_saturation"):
+        lo, hi = getattr(spec, key)
+        if lo < 0 or hi > 1:
+            raise reader.error("lighting", key, f"expected values in [0, 1], got {[lo, hi]}")
+    if spec.sun_strength[0] < 0:
+        raise reader.error("lighting", "sun_strength", "must be ≥ 0")
+    if spec.psi[0] < 0:
+        raise reader.error("motion", "psi", "must be ≥ 0")
+    if (spec.armature is None) != (spec.blend is None):
+        missing = "armature" if spec.armature is None else "blend"
+        raise reader.error("character", missing, "a user character needs both blend and armature")
+    if spec.blend is not None:
+        check_blend_file(
+            spec.resolved_path(spec.blend), reader.error("character", "blend", "").args[0]
+        )
+
+
+def check_blend_file(path: Path, where: str) -> None:
+    """A readable ``.blend`` (plain, gzip or zstd); ``where`` prefixes the error message."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(12)
+    except OSError as exc:
+        raise SpecError(f"{where}cannot read {path}: {exc.strerror or exc}") from exc
+    if not (
+        head.startswith(b"BLENDER") or head[:2] == b"\x1f\x8b" or head[:4] == b"\x28\xb5\x2f\xfd"
+    ):
+        raise SpecError(f"{where}{path} is not a .blend file")
+
+
+def check_classes(spec: Spec, class_names: list[str]) -> list[int]:
+    """Class ids the spec asks for, in spec order; an unknown name is a :class:`SpecError`."""
+    if spec.classes == "all":
+        return list(range(len(class_names)))
+    reader = _Reader(
+        Path(spec.path), Path(spec.path).read_text("utf-8") if Path(spec.path).is_file() else ""
+    )
+    ids = []
+    for name in spec.classes:
+        if name not in class_names:
+            raise reader.error(
+                "motion",
+                "classes",
+                f"unknown class {name!r}; the model has {', '.join(class_names)}",
+            )
+        ids.append(class_names.index(name))
+    return ids

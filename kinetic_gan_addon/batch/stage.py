@@ -1,0 +1,292 @@
+"""The Blender scene of a batch run: built once per process, re-posed and re-lit per clip (bpy).
+
+One :class:`Stage` holds the character, the floor, one camera object per spec camera and the
+sun. :meth:`Stage.pose` gives the character a clip's motion; :meth:`Stage.light` applies a
+clip's lighting and background; :meth:`Stage.render_view` renders one camera's video.
+"""
+
+import contextlib
+import glob
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import bpy
+import numpy as np
+from mathutils import Matrix, Vector
+
+from .. import bridge, scene
+from ..compat import actions
+from ..compat import render as compat_render
+from ..deps import rigs
+from . import pose as posing
+from .cameras import blender_matrix_world
+from .spec import Spec, SpecError
+
+MANNEQUIN_RGBA = (0.8, 0.55, 0.35, 1.0)
+FLOOR_RGBA = (0.55, 0.55, 0.55, 1.0)
+ACTION_PREFIX = "KGAN_batch_"
+
+
+class Stage:
+    def __init__(self, spec: Spec, engine: str):
+        """Reset Blender to an empty factory scene and build the spec's scene in it.
+
+        :param engine: the engine to use (spec naming), after the GL fallback.
+        """
+        self.spec = spec
+        self.engine = engine
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        self.scene = bpy.context.scene
+        self._setup_render()
+        self.floor = self._add_floor() if spec.floor else None
+        if spec.blend is None:
+            self.character = scene.add_reference_rig(self.scene, name="KGAN_Mannequin")
+            self.character_info = {"kind": "mannequin", "preset": scene.REFERENCE_PRESET}
+            for child in self.character.children:
+                child.color = MANNEQUIN_RGBA
+            self._ref = self._reference_arrays()
+        else:
+            self.character = self._append_character()
+            self.preset = rigs.load_preset(spec.preset) if spec.preset != "auto" else None
+            self.character_info = {
+                "kind": "blend",
+                "blend": str(spec.resolved_path(spec.blend)),
+                "armature": spec.armature,
+                "preset": spec.preset,
+            }
+            self._rest = bridge.rig_rest(self.character)
+        self.cameras = [self._add_camera(i) for i in range(len(spec.cameras))]
+        self.sun = self._add_sun()
+        self.render_seconds = 0.0  # time spent inside the engine's render calls
+
+    # -- set-up ------------------------------------------------------------------------------
+    def _setup_render(self):
+        sc, spec = self.scene, self.spec
+        compat_render.set_engine(sc, self.engine, spec.samples)
+        sc.render.resolution_x, sc.render.resolution_y = spec.resolution
+        sc.render.resolution_percentage = 100
+        sc.render.pixel_aspect_x = sc.render.pixel_aspect_y = 1.0
+        fps = int(round(spec.fps))
+        sc.render.fps, sc.render.fps_base = fps, fps / spec.fps
+        sc.frame_start, sc.frame_end = 1, spec.frames
+        sc.render.use_file_extension = True
+        sc.view_settings.view_transform = "Standard"
+        compat_render.disable_stamps(sc)
+        world = bpy.data.worlds.new("KGAN_World")
+        sc.world = world
+        if self.engine == compat_render.WORKBENCH:
+            shading = sc.display.shading
+            shading.light = "STUDIO"
+            shading.color_type = "OBJECT" if spec.blend is None else "MATERIAL"
+            shading.show_shadows = False
+        self._set_output_video()
+
+    def _set_output_video(self):
+        if self.spec.video == "png":
+            compat_render.set_output_png(self.scene)
+        else:
+            compat_render.set_output_video_h264(self.scene)
+
+    def _add_floor(self):
+        mesh = bpy.data.meshes.new("KGAN_Floor")
+        s = 20.0
+        mesh.from_pydata([(-s, -s, 0), (s, -s, 0), (s, s, 0), (-s, s, 0)], [], [(0, 1, 2, 3)])
+        obj = bpy.data.objects.new("KGAN_Floor", mesh)
+        obj.color = FLOOR_RGBA
+        self.scene.collection.objects.link(obj)
+        return obj
+
+    def _add_camera(self, i: int):
+        cam = self.spec.cameras[i]
+        data = bpy.data.cameras.new(f"KGAN_C{i + 1:03d}")
+        data.sensor_fit = "HORIZONTAL"
+        data.sensor_width = cam.sensor_width
+        data.lens = cam.focal_length
+        data.shift_x = data.shift_y = 0.0
+        data.clip_start, data.clip_end = 0.05, 200.0
+        obj = bpy.data.objects.new(data.name, data)
+        self.scene.collection.objects.link(obj)
+        return obj
+
+    def _add_sun(self):
+        data = bpy.data.lights.new("KGAN_Sun", "SUN")
+        obj = bpy.data.objects.new("KGAN_Sun", data)
+        self.scene.collection.objects.link(obj)
+        return obj
+
+    def _append_character(self):
+        path = str(self.spec.resolved_path(self.spec.blend))
+        name = self.spec.armature
+        with bpy.data.libraries.load(path, link=False) as (src, dst):
+            if name not in src.objects:
+                raise SpecError(
+                    f"{self.spec.path}: character.armature: {path} has no object {name!r}"
+                )
+            dst.objects = list(src.objects)
+        arm = next(o for o in dst.objects if o is not None and o.name == name)
+        if arm.type != "ARMATURE":
+            raise SpecError(
+                f"{self.spec.path}: character.armature: {name!r} is a {arm.type}, not an armature"
+            )
+        for obj in dst.objects:
+            if obj is None:
+                continue
+            uses = (
+                obj is arm
+                or obj.parent is arm
+                or any(
+                    m.type == "ARMATURE" and m.object is arm for m in getattr(obj, "modifiers", [])
+                )
+            )
+            if uses:
+                self.scene.collection.objects.link(obj)
+            else:
+                bpy.data.objects.remove(obj)
+        arm.animation_data_clear()
+        return arm
+
+    def _reference_arrays(self):
+        names, parents, rest = bridge.rest_arrays(self.character)
+        lengths = np.array([b.length for b in self.character.data.bones])
+        return names, parents, rest, lengths
+
+    # -- per clip ----------------------------------------------------------------------------
+    def _new_channels(self, name: str):
+        old = actions.active_action(self.character)
+        channels = actions.new_action(ACTION_PREFIX + name, "OBJECT", slot_name=self.character.name)
+        return channels, old
+
+    def pose(self, name: str, joints: np.ndarray, fps: float) -> np.ndarray | None:
+        """Animate the character with (T, 25, 3) world joints; returns the user rig's (T, B, 3)
+        world joint positions (None for the mannequin, whose bone heads are the joints)."""
+        arm = self.character
+        if self.spec.blend is None:
+            bone_names, parents, rest, lengths = self._ref
+            inv = np.linalg.inv(np.array(arm.matrix_world, dtype=np.float64))
+            local = joints @ inv[:3, :3].T + inv[:3, 3]
+            target = posing.target_pose(bone_names, rest, lengths, local)
+            loc, quat, scale = posing.local_channels(rest, parents, target)
+            channels, old = self._new_channels(name)
+            bridge.use_quaternions(arm, bone_names)
+            frames = 1.0 + np.arange(len(joints), dtype=np.float64)
+            for b, bone in enumerate(bone_names):
+                for prop, values in (
+                    ("location", loc[:, b]),
+                    ("rotation_quaternion", quat[:, b]),
+                    ("scale", np.repeat(scale[:, b, None], 3, axis=1)),
+                ):
+                    path = bridge.bone_path(bone, prop)
+                    for i in range(values.shape[1]):
+                        _write_keys(channels.new_fcurve(path, i, group=bone), frames, values[:, i])
+            actions.assign_action(arm, channels)
+            rig_joints = None
+        else:
+            result = rigs.retarget(joints, self._rest, self.preset)
+            old = actions.active_action(arm)
+            scene.apply_motion(arm, result, ACTION_PREFIX + name, joints=None)
+            rig_joints = bridge.pose_heads(arm, range(1, len(joints) + 1), self.scene)
+        if old is not None:
+            bpy.data.actions.remove(old)
+        return rig_joints
+
+    def light(self, lighting) -> None:
+        sc = self.scene
+        r, g, b = lighting.background
+        sc.world.color = (r, g, b)
+        if self.engine != compat_render.WORKBENCH:
+            self._world_nodes((r, g, b))
+        az, el = math.radians(lighting.sun_azimuth), math.radians(lighting.sun_elevation)
+        towards = -Vector((math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)))
+        self.sun.rotation_mode = "QUATERNION"
+        self.sun.rotation_quaternion = towards.to_track_quat("-Z", "Y")
+        self.sun.data.energy = lighting.sun_strength
+        if self.engine == compat_render.WORKBENCH:
+            sc.display.shading.studiolight_rotate_z = math.atan2(math.sin(az), math.cos(az))
+
+    def _world_nodes(self, rgb) -> None:
+        world = self.scene.world
+        if not world.use_nodes:
+            world.use_nodes = True
+        node = world.node_tree.nodes.get("Background")
+        if node is not None:
+            node.inputs["Color"].default_value = (*rgb, 1.0)
+            node.inputs["Strength"].default_value = 1.0
+
+    def aim(self, index: int, extrinsic: np.ndarray, focal_length: float) -> None:
+        cam = self.cameras[index]
+        cam.matrix_world = Matrix(blender_matrix_world(extrinsic).tolist())
+        cam.data.lens = focal_length
+
+    def render_view(self, index: int, stage_dir: Path, sample: str) -> list[Path]:
+        """Render camera ``index`` over the clip into ``stage_dir``; returns the files."""
+        sc = self.scene
+        sc.camera = self.cameras[index]
+        if self.spec.video == "png":
+            folder = stage_dir / sample
+            folder.mkdir()
+            sc.render.filepath = str(folder / "######")
+        else:
+            sc.render.filepath = str(stage_dir / f"{sample}_")
+        start = time.perf_counter()
+        with quiet_stdout():
+            bpy.ops.render.render(animation=True, scene=sc.name)
+        self.render_seconds += time.perf_counter() - start
+        if self.spec.video == "png":
+            return sorted(folder.glob("*.png"))
+        made = glob.glob(str(stage_dir / f"{sample}_*.mp4"))
+        if len(made) != 1:
+            raise RuntimeError(f"expected one video for {sample} in {stage_dir}, found {made}")
+        final = stage_dir / f"{sample}.mp4"
+        os.replace(made[0], final)
+        return [final]
+
+    def render_still(self, index: int, path: Path) -> np.ndarray:
+        """Render frame 1 of camera ``index`` to ``path`` (PNG) and return it as (H, W, 3) uint8."""
+        sc = self.scene
+        sc.camera = self.cameras[index]
+        sc.frame_set(sc.frame_start)
+        compat_render.set_output_png(sc)
+        sc.render.filepath = str(path)
+        try:
+            with quiet_stdout():
+                bpy.ops.render.render(write_still=True, scene=sc.name)
+        finally:
+            self._set_output_video()
+        img = bpy.data.images.load(str(path))
+        try:
+            w, h = img.size
+            px = np.empty(w * h * 4, dtype=np.float32)
+            img.pixels.foreach_get(px)
+        finally:
+            bpy.data.images.remove(img)
+        rgb = px.reshape(h, w, 4)[::-1, :, :3]
+        return np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8)
+
+
+@contextlib.contextmanager
+def quiet_stdout():
+    """Send what Blender's renderer prints per frame (to file descriptor 1) to /dev/null."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _write_keys(fcurve, frames: np.ndarray, values: np.ndarray) -> None:
+    n = len(frames)
+    co = np.empty((n, 2), dtype=np.float32)
+    co[:, 0], co[:, 1] = frames, values
+    points = fcurve.keyframe_points
+    points.add(n)
+    points.foreach_set("co", co.ravel())
+    points.foreach_set("interpolation", np.full(n, bridge.INTERPOLATION["LINEAR"], dtype=np.int32))
+    fcurve.update()

@@ -1,0 +1,113 @@
+"""Per-clip rendering: :func:`render_clip` is a plain function any worker process can call (bpy).
+
+A process keeps one generator and one :class:`~.stage.Stage` per spec (built on first use). A
+clip is rendered into a staging folder ``clips/.<clip>.<pid>.partial/``; when every file is
+complete they are renamed into ``clips/<clip>/`` and their manifest entries (path, bytes,
+sha256) are returned. The caller — the driver, never a worker — appends the manifest row.
+"""
+
+import os
+import shutil
+from pathlib import Path
+
+from ..compat import render as compat_render
+from . import clipdata, files, manifest, motion
+from .plan import PlanItem
+from .spec import Spec
+
+CLIPS = "clips"
+PREVIEW = "preview.png"
+
+
+class Worker:
+    def __init__(self, spec: Spec, engine: str | None = None):
+        self.spec = spec
+        self.generator, self.info = motion.load(spec)
+        self.engine = engine or compat_render.resolve_engine(spec.engine)
+        from .stage import Stage
+
+        self.stage = Stage(spec, self.engine)
+
+    @property
+    def render_seconds(self) -> float:
+        return self.stage.render_seconds
+
+
+_WORKERS: dict[str, Worker] = {}
+
+
+def worker_for(spec: Spec, engine: str | None = None) -> Worker:
+    """This process's worker for ``spec`` (one at a time: building a new one resets Blender)."""
+    key = repr(spec)
+    if key not in _WORKERS:
+        _WORKERS.clear()
+        _WORKERS[key] = Worker(spec, engine)
+    return _WORKERS[key]
+
+
+def clip_dir(out_dir: Path, item: PlanItem) -> Path:
+    return Path(out_dir) / CLIPS / item.name
+
+
+def render_clip(
+    item: PlanItem, out_dir: Path, spec: Spec, preview: bool = False, engine=None
+) -> list[dict]:
+    """Render one clip and put its files in place.
+
+    :param item: the plan item.
+    :param out_dir: the data set folder.
+    :param preview: also write ``preview.png`` (frame 1, first camera) for the contact sheet.
+    :returns: manifest file entries (``path`` relative to ``out_dir``, ``bytes``, ``sha256``).
+    """
+    worker = worker_for(spec, engine)
+    out_dir = Path(out_dir)
+    final = clip_dir(out_dir, item)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    stage_dir = files.temp_path(final)
+    if stage_dir.exists():
+        shutil.rmtree(stage_dir)
+    stage_dir.mkdir()
+    try:
+        joints = motion.clip_joints(
+            worker.generator, worker.info, item.class_id, item.seed, item.psi, item.frames, item.fps
+        )
+        views = clipdata.clip_cameras(item, joints, spec.resolution)
+        rig_joints = worker.stage.pose(item.name, joints, item.fps)
+        worker.stage.light(item.lighting)
+        character = dict(worker.stage.character_info)
+        character["engine_used"] = worker.engine
+        names = clipdata.write_clip_data(
+            stage_dir, item, spec, worker.info, joints, views, character, rig_joints
+        )
+        rendered: list[Path] = []
+        for i, view in enumerate(views):
+            worker.stage.aim(i, view.extrinsic, view.camera.focal_length)
+            if spec.video != "none":
+                rendered += worker.stage.render_view(i, stage_dir, view.name)
+        if preview:
+            still = stage_dir / f".still.{os.getpid()}.png"
+            worker.stage.aim(0, views[0].extrinsic, views[0].camera.focal_length)
+            image = worker.stage.render_still(0, still)
+            still.unlink()
+            from . import png
+
+            png.write(stage_dir / PREVIEW, image)
+            names.append(PREVIEW)
+        rel = names + [p.relative_to(stage_dir).as_posix() for p in rendered]
+        return _commit(stage_dir, final, out_dir, rel)
+    finally:
+        if stage_dir.exists():
+            shutil.rmtree(stage_dir)
+
+
+def _commit(stage_dir: Path, final: Path, out_dir: Path, rel: list[str]) -> list[dict]:
+    """Rename every staged file into ``final`` (replacing an unfinished earlier attempt)."""
+    if final.exists():
+        shutil.rmtree(final)
+    final.mkdir()
+    for name in rel:
+        dst = final / name
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        files.move_into_place(stage_dir / name, dst)
+    files.fsync_dir(final)
+    return [manifest.file_entry(out_dir, final / name) for name in sorted(rel)]

@@ -1,0 +1,152 @@
+"""Render engine and output-format names across Blender 4.2 … 5.3, in one place.
+
+- EEVEE is ``BLENDER_EEVEE_NEXT`` in 4.2–4.5 and ``BLENDER_EEVEE`` again from 5.0.
+- From 5.0, ``ImageFormatSettings.media_type`` must be ``'VIDEO'`` before ``file_format`` can be
+  ``'FFMPEG'`` (and ``'IMAGE'`` before an image format).
+- Workbench and EEVEE need OpenGL. Without any GL context Blender aborts the whole process, so
+  :func:`gl_available` renders one tiny frame in a *subprocess* (once per process) and
+  :func:`resolve_engine` falls back to Cycles with a warning when that fails.
+
+Callers use the engine names of the spec (``BLENDER_WORKBENCH``, ``BLENDER_EEVEE``, ``CYCLES``).
+"""
+
+import os
+import subprocess
+import sys
+import tempfile
+import warnings
+
+import bpy
+
+WORKBENCH = "BLENDER_WORKBENCH"
+EEVEE = "BLENDER_EEVEE"
+CYCLES = "CYCLES"
+GL_ENGINES = (WORKBENCH, EEVEE)
+# Set to "1"/"0" to skip the probe (a parent process that already probed passes it on).
+GL_ENV = "KINETIC_GAN_GL_OK"
+
+_gl_ok: bool | None = None
+
+_PROBE = """
+import bpy, sys
+bpy.ops.wm.read_factory_settings(use_empty=True)
+sc = bpy.context.scene
+sc.render.engine = 'BLENDER_WORKBENCH'
+sc.render.resolution_x = sc.render.resolution_y = 8
+cam = bpy.data.objects.new('c', bpy.data.cameras.new('c'))
+sc.collection.objects.link(cam)
+sc.camera = cam
+sc.render.filepath = sys.argv[-1]
+bpy.ops.render.render(write_still=True)
+"""
+
+
+#: EEVEE's identifier: ``BLENDER_EEVEE_NEXT`` in 4.2–4.5, ``BLENDER_EEVEE`` from 5.0.
+EEVEE_ID = "BLENDER_EEVEE_NEXT" if bpy.app.version < (5, 0, 0) else "BLENDER_EEVEE"
+
+
+def engine_id(name: str) -> str:
+    """Spec engine name → this Blender's identifier (``BLENDER_EEVEE`` ↔ ``BLENDER_EEVEE_NEXT``)."""
+    if name in (EEVEE, "BLENDER_EEVEE_NEXT"):
+        return EEVEE_ID
+    if name in (WORKBENCH, CYCLES):
+        return name
+    raise ValueError(f"unknown render engine {name!r} (expected {WORKBENCH}, {EEVEE} or {CYCLES})")
+
+
+def _probe_command(png: str) -> list[str]:
+    if getattr(bpy.app, "module", False) or not bpy.app.binary_path:
+        return [sys.executable, "-c", _PROBE, png]
+    return [
+        bpy.app.binary_path,
+        "-b",
+        "--factory-startup",
+        "--python-expr",
+        _PROBE,
+        "--",
+        png,
+    ]
+
+
+def gl_available() -> bool:
+    """Whether OpenGL rendering works here: one 8×8 Workbench frame in a subprocess, cached."""
+    global _gl_ok
+    if _gl_ok is None:
+        env = os.environ.get(GL_ENV)
+        if env in ("0", "1"):
+            _gl_ok = env == "1"
+        else:
+            with tempfile.TemporaryDirectory() as tmp:
+                png = os.path.join(tmp, "probe.png")
+                proc = subprocess.run(_probe_command(png), capture_output=True, timeout=300)
+                _gl_ok = proc.returncode == 0 and os.path.isfile(png)
+            os.environ[GL_ENV] = "1" if _gl_ok else "0"
+    return _gl_ok
+
+
+def resolve_engine(name: str) -> str:
+    """The engine to use for spec engine ``name``: Cycles (with a warning) when GL is missing."""
+    if name in GL_ENGINES or name == "BLENDER_EEVEE_NEXT":
+        if not gl_available():
+            warnings.warn(
+                f"OpenGL is not available, so {name} cannot render here; using CYCLES instead",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            return CYCLES
+        return EEVEE if name == "BLENDER_EEVEE_NEXT" else name
+    return name
+
+
+def set_engine(scene, name: str, samples: int | None = None) -> None:
+    """Select engine ``name`` (spec naming) on ``scene`` with ``samples`` (engine's own default if None)."""
+    scene.render.engine = engine_id(name)
+    if samples is None:
+        return
+    if name == CYCLES:
+        scene.cycles.samples = samples
+        scene.cycles.device = "CPU"
+    elif name == EEVEE:
+        scene.eevee.taa_render_samples = samples
+    elif name == WORKBENCH:
+        # Workbench anti-aliasing takes a fixed set of sample counts.
+        levels = [1, 5, 8, 11, 16, 32]
+        level = max(v for v in levels if v <= max(1, samples))
+        scene.display.render_aa = "OFF" if level == 1 else str(level)
+
+
+def _set_media(image_settings, media: str) -> None:
+    if hasattr(image_settings, "media_type"):
+        image_settings.media_type = media
+
+
+def set_output_video_h264(scene, quality: str = "HIGH") -> None:
+    """Write an MP4 (H.264) movie; ``quality`` is an ffmpeg constant-rate-factor name."""
+    settings = scene.render.image_settings
+    _set_media(settings, "VIDEO")
+    settings.file_format = "FFMPEG"
+    ffmpeg = scene.render.ffmpeg
+    ffmpeg.format = "MPEG4"
+    ffmpeg.codec = "H264"
+    ffmpeg.constant_rate_factor = quality
+    ffmpeg.audio_codec = "NONE"
+    ffmpeg.gopsize = 12
+
+
+def set_output_png(scene) -> None:
+    """Write one 8-bit RGB PNG per frame."""
+    settings = scene.render.image_settings
+    _set_media(settings, "IMAGE")
+    settings.file_format = "PNG"
+    settings.color_mode = "RGB"
+    settings.color_depth = "8"
+    settings.compression = 15
+
+
+def disable_stamps(scene) -> None:
+    """No date, time or host metadata in the files: renders of the same frames are byte-identical."""
+    render = scene.render
+    render.use_stamp = False
+    for name in dir(render):
+        if name.startswith("use_stamp_"):
+            setattr(render, name, False)
