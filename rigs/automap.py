@@ -1,2 +1,284 @@
-def auto_map(*a, **k):
-    raise NotImplementedError
+"""Propose a preset for an unknown rig from its bone names and hierarchy.
+
+1. Names are split into tokens (separators, camelCase, digits); a namespace (``mixamorig:``), a
+   prefix shared by most bones (``Character1_``, ``CC_Base_``), deformation prefixes (``DEF-``,
+   preferred when present over control bones) and side markers (``.L``, ``_l``, ``Left``,
+   ``left_``, a leading ``l`` as in ``lShldr``) are recognised; the rest is matched against
+   aliases per role. Rigs that name bones after the joint at their head (SMPL: ``left_knee`` is
+   the shin) are detected and use a second alias table.
+2. Topology fixes the trunk: the pelvis is the common ancestor of both thighs and the head, the
+   chest is where the clavicles hang, the bones between are split into spine and chest, those
+   between chest and head are the neck. A limb bone whose name is unknown is taken as the child
+   of the previous limb bone with the largest sub-tree.
+"""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+
+from .preset import Preset
+from .skeleton import ROLES
+
+_CAMEL = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
+_SKIP = ("twist", "roll", "ik", "fk", "pole", "target", "end", "nub", "tip", "ctrl", "helper",
+         "mch", "org", "tweak", "parent", "socket", "corrective", "share", "metacarpal")  # fmt: skip
+SEGMENT_ALIASES = {
+    "pelvis": {"hips", "hip", "pelvis"},
+    "thigh": {"thigh", "upleg", "upperleg", "femur"},
+    "shin": {"shin", "calf", "leg", "lowerleg", "loleg", "shank", "tibia", "knee"},
+    "foot": {"foot"},
+    "clavicle": {"clavicle", "collar", "shoulder", "clav"},
+    "upper_arm": {"upperarm", "arm", "uparm", "shldr", "humerus"},
+    "forearm": {"forearm", "lowerarm", "loarm", "elbow"},
+    "hand": {"hand", "wrist"},
+    "neck": {"neck"},
+    "head": {"head"},
+    "spine": {"spine", "lowerback", "abdomen", "chest", "torso", "back", "upperchest"},
+}
+# skeletons whose bones are named after the joint at their head (SMPL, SMPL-X)
+JOINT_ALIASES = {
+    **SEGMENT_ALIASES,
+    "thigh": {"hip", "thigh", "upleg"},
+    "shin": {"knee", "shin", "calf"},
+    "foot": {"ankle"},
+    "clavicle": {"collar", "clavicle"},
+    "upper_arm": {"shoulder", "upperarm"},
+    "forearm": {"elbow", "forearm"},
+    "hand": {"wrist"},
+    "pelvis": {"pelvis", "hips"},
+}
+ARM = ("clavicle", "upper_arm", "forearm", "hand")
+LEG = ("thigh", "shin", "foot")
+
+
+def tokens(name: str) -> list[str]:
+    name = name.rsplit(":", 1)[-1]
+    out = []
+    for piece in re.split(r"[^A-Za-z0-9]+", name):
+        out += [t.lower() for t in _CAMEL.findall(piece)]
+    return out
+
+
+def _side(tok: list[str]) -> tuple[str | None, list[str]]:
+    core = [t for t in tok if not t.isdigit()]
+    for i, t in enumerate(core):
+        if t in ("left", "right"):
+            return t[0].upper(), core[:i] + core[i + 1 :]
+    if len(core) > 1 and core[0] in ("l", "r"):
+        return core[0].upper(), core[1:]
+    if len(core) > 1 and core[-1] in ("l", "r"):
+        return core[-1].upper(), core[:-1]
+    return None, core
+
+
+def _common_prefix(all_tokens: list[list[str]]) -> int:
+    """How many leading tokens most bones share (a namespace such as ``Character1_``)."""
+    n = 0
+    while True:
+        firsts = Counter(t[n] for t in all_tokens if len(t) > n + 1)
+        if not firsts:
+            return n
+        tok, count = firsts.most_common(1)[0]
+        known = any(tok in a for a in SEGMENT_ALIASES.values()) or tok in (
+            "l",
+            "r",
+            "left",
+            "right",
+        )
+        if known or count < 0.7 * len(all_tokens):
+            return n
+        n += 1
+
+
+def _ancestors(i: int, parents: list[int]) -> list[int]:
+    out = []
+    while i >= 0:
+        out.append(i)
+        i = parents[i]
+    return out
+
+
+def _lca(nodes: list[int], parents: list[int]) -> int | None:
+    common = None
+    for n in nodes:
+        anc = _ancestors(n, parents)
+        common = anc if common is None else [a for a in common if a in set(anc)]
+    return common[0] if common else None
+
+
+def _resolve_parents(names, parents) -> list[int]:
+    idx = {n: i for i, n in enumerate(names)}
+    out = []
+    for p in parents:
+        if p is None or p == "" or (isinstance(p, int) and p < 0):
+            out.append(-1)
+        elif isinstance(p, str):
+            out.append(idx.get(p, -1))
+        else:
+            out.append(int(p))
+    return out
+
+
+def auto_map(bone_names, parents, rest=None) -> Preset:
+    """A :class:`Preset` for the rig (``.confidence`` in [0, 1], ``.unmapped`` roles).
+
+    :param bone_names: the rig's bone names.
+    :param parents: parent per bone (index, ``-1`` / ``None``, or name).
+    :param rest: optional :class:`RigRest`; when given, left and right limbs whose lengths
+        differ by more than 25% lower the confidence of those roles.
+    """
+    names = list(bone_names)
+    par = _resolve_parents(names, parents)
+    depth = [len(_ancestors(i, par)) for i in range(len(names))]
+    allowed = [True] * len(names)
+    if any(n.startswith("DEF-") for n in names):
+        allowed = [n.startswith("DEF-") for n in names]
+    toks = [tokens(n) for n in names]
+    cut = _common_prefix([t for t, ok in zip(toks, allowed) if ok])
+    info = []  # (side, canonical) per bone
+    for t in toks:
+        t = t[cut:] if len(t) > cut else t
+        if t and t[0] == "def":
+            t = t[1:]
+        side, core = _side(t)
+        info.append((side, "".join(core), core))
+    joint_named = sum(1 for s, c, _ in info if s and c in ("knee", "elbow", "wrist", "ankle")) >= 2
+    aliases = JOINT_ALIASES if joint_named else SEGMENT_ALIASES
+
+    def find(base: str, side: str | None) -> list[int]:
+        hits = []
+        for i, (s, canon, core) in enumerate(info):
+            if not allowed[i] or s != side or any(k in core for k in _SKIP):
+                continue
+            if canon in aliases[base]:
+                hits.append(i)
+        return sorted(hits, key=lambda i: depth[i])
+
+    roles: dict[str, list[int]] = {}
+    score: dict[str, float] = {}
+    for s in ("L", "R"):
+        for base in ARM + LEG:
+            hits = find(base, s)
+            if hits:
+                roles[f"{base}.{s}"] = _chain(hits, par)
+                score[f"{base}.{s}"] = 1.0
+        for seq in (ARM, LEG):
+            for prev, cur in zip(seq, seq[1:]):
+                key, pk = f"{cur}.{s}", f"{prev}.{s}"
+                if key not in roles and pk in roles:
+                    child = _main_child(roles[pk][-1], par, allowed, info)
+                    if child is not None:
+                        roles[key], score[key] = [child], 0.6
+
+    heads = find("head", None)
+    head = heads[0] if heads else None
+    if head is None:  # e.g. Rigify's spine.006: the deepest trunk bone above the clavicles
+        trunk = find("spine", None) + find("neck", None)
+        clav = [par[roles[f"clavicle.{s}"][0]] for s in "LR" if f"clavicle.{s}" in roles]
+        above = [i for i in trunk if any(c in _ancestors(i, par)[1:] for c in clav)]
+        head = max(above, key=lambda i: depth[i]) if above else None
+    thighs = [roles[f"thigh.{s}"][0] for s in "LR" if f"thigh.{s}" in roles]
+    pelvis = None
+    if head is not None and thighs:
+        pelvis = _lca(thighs + [head], par)
+    if pelvis is None:
+        cand = find("pelvis", None)
+        pelvis = cand[0] if cand else None
+    if pelvis is not None:
+        roles["pelvis"], score["pelvis"] = [pelvis], 1.0
+    if head is not None:
+        roles["head"], score["head"] = [head], 1.0
+    if pelvis is not None and head is not None:
+        _trunk(roles, score, pelvis, head, par)
+    if rest is not None:
+        _check_symmetry(roles, score, rest)
+
+    preset_roles = {r: [names[i] for i in roles[r]] for r in ROLES if r in roles}
+    points = {}
+    for s, side in (("L", "Left"), ("R", "Right")):
+        hand = roles.get(f"hand.{s}")
+        if hand:
+            for joint, keys in (
+                (f"Thumb{side}", ("thumb",)),
+                (f"HandTip{side}", ("middle", "mid")),
+            ):
+                tip = _finger_tip(hand[-1], par, info, keys, depth)
+                if tip is not None:
+                    points[joint] = (names[tip], 1.0)
+    unmapped = [r for r in ROLES if r not in roles]
+    root = names[pelvis] if pelvis is not None else None
+    return Preset(
+        name="auto",
+        label="Automatic mapping",
+        roles=preset_roles,
+        root=root,
+        points=points,
+        confidence=round(sum(score.values()) / len(ROLES), 3),
+        unmapped=unmapped,
+    )
+
+
+def _chain(hits: list[int], par: list[int]) -> list[int]:
+    """The hits that form one parent-first chain with the shallowest (twist bones: .001, ...)."""
+    chain = [hits[0]]
+    for h in hits[1:]:
+        if chain[-1] in _ancestors(h, par):
+            chain.append(h)
+    return chain
+
+
+def _subtree(i: int, par: list[int]) -> int:
+    return sum(1 for j in range(len(par)) if i in _ancestors(j, par))
+
+
+def _main_child(i: int, par: list[int], allowed, info) -> int | None:
+    kids = [
+        j
+        for j in range(len(par))
+        if par[j] == i and allowed[j] and not any(k in info[j][2] for k in _SKIP)
+    ]
+    return max(kids, key=lambda j: _subtree(j, par)) if kids else None
+
+
+def _trunk(roles, score, pelvis, head, par) -> None:
+    path = _ancestors(head, par)  # head ... pelvis ... root
+    if pelvis not in path:
+        return
+    column = list(reversed(path[1 : path.index(pelvis)]))  # pelvis (excl.) -> head (excl.)
+    clav_parents = [par[roles[f"clavicle.{s}"][0]] for s in "LR" if f"clavicle.{s}" in roles]
+    chest_top = next((c for c in clav_parents if c in column), None)
+    if chest_top is None:
+        return
+    k = column.index(chest_top) + 1
+    body, neck = column[:k], column[k:]
+    n_chest = k // 2
+    if n_chest == 0:
+        roles["spine"], score["spine"] = body, 1.0
+    else:
+        if k - n_chest:
+            roles["spine"], score["spine"] = body[: k - n_chest], 1.0
+        roles["chest"], score["chest"] = body[k - n_chest :], 1.0
+    if neck:
+        roles["neck"], score["neck"] = neck, 1.0
+
+
+def _finger_tip(hand: int, par, info, keys, depth) -> int | None:
+    best = None
+    for j in range(len(par)):
+        if j != hand and hand in _ancestors(j, par) and any(k in info[j][2] for k in keys):
+            if best is None or depth[j] > depth[best]:
+                best = j
+    return best
+
+
+def _check_symmetry(roles, score, rest) -> None:
+    for base in ARM + LEG:
+        left, right = roles.get(f"{base}.L"), roles.get(f"{base}.R")
+        if not left or not right:
+            continue
+        a = sum(float(rest.lengths[i]) for i in left)
+        b = sum(float(rest.lengths[i]) for i in right)
+        if min(a, b) < 0.75 * max(a, b):
+            score[f"{base}.L"] *= 0.5
+            score[f"{base}.R"] *= 0.5

@@ -51,7 +51,7 @@ def _point(rest: RigRest, bone: int, frac: float) -> np.ndarray:
 
 
 def _derive_points(rest: RigRest, preset: Preset, idx: dict[str, int]) -> dict:
-    src = {j: (idx[b], f) for j, (b, f) in preset.points.items()}
+    src = {j: (idx[b], f) for j, (b, f) in preset.points.items() if b in idx}
     order = [r for r in ROLES if r in preset.roles]
     pelvis = preset.roles.get("pelvis")
     if pelvis:

@@ -55,11 +55,14 @@ class Preset:
     path: str | None = None
 
     def bones(self) -> list[str]:
-        """Every bone the preset names (roles, root, points)."""
+        """Every bone the rig must have: the roles' chains and the root.
+
+        ``points`` may name bones a rig lacks (e.g. fingers): those points fall back to the
+        chain-derived ones.
+        """
         out = [b for chain in self.roles.values() for b in chain]
         if self.root:
             out.append(self.root)
-        out += [bone for bone, _ in self.points.values()]
         return list(dict.fromkeys(out))
 
     def to_dict(self) -> dict:
