@@ -44,8 +44,8 @@ test: lint test-b45 test-b53
 extension: $(B53)/.stamp
 	$(B53)/bin/python -m tools.build_extension --out dist
 
-demo: $(B45)/.stamp
-	$(B45)/bin/python -m kinetic_gan_addon.batch render $(DEMO_SPEC) --out out/demo
+demo: $(B53)/.stamp
+	$(B53)/bin/python -m kinetic_gan_addon.batch render $(DEMO_SPEC) --out out/demo
 
 clean:
 	rm -rf build dist out .pytest_cache
