@@ -35,7 +35,7 @@ import numpy as np
 
 from .cmu import clip_to_ntu25
 from .labels import ClipInfo
-from .windows import cut_windows, floor_height, mirror, pad_to
+from .windows import clip_problems, cut_windows, floor_height, mirror, pad_to
 
 DEFAULT_MIN_CLIPS = 5  # keeps the classes of the held-out evaluation clips (6 or more clips)
 DEFAULT_PARTNERS = ((60, 61),)  # CMU salsa: 60_NN and 61_NN are the two dancers of one take
@@ -147,7 +147,11 @@ def build(
     per_clip: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for c in clips:
         j = joints[c.clip]
-        floor = floor_height(j) if len(j) else 0.0
+        problems = clip_problems(j, opts.fps)
+        if problems:
+            log(f"skipped {c.clip} ({c.action}): implausible, {'; '.join(problems)}")
+            continue
+        floor = floor_height(j)
         if opts.short == "pad":
             j = pad_to(j, opts.T)
         w, starts = cut_windows(j, opts.T, opts.stride, yaw=opts.yaw, floor=floor)

@@ -6,15 +6,16 @@ when it is importable and otherwise carries the same tuples (a test keeps the tw
 
 from __future__ import annotations
 
-JOINTS = (
+_OWN_JOINTS = (
     "SpineBase", "SpineMid", "Neck", "Head", "ShoulderLeft", "ElbowLeft", "WristLeft",
     "HandLeft", "ShoulderRight", "ElbowRight", "WristRight", "HandRight", "HipLeft", "KneeLeft",
     "AnkleLeft", "FootLeft", "HipRight", "KneeRight", "AnkleRight", "FootRight", "SpineShoulder",
     "HandTipLeft", "ThumbLeft", "HandTipRight", "ThumbRight",
 )  # fmt: skip
-PARENTS = (-1, 0, 20, 2, 20, 4, 5, 6, 20, 8, 9, 10, 0, 12, 13, 14, 0, 16, 17, 18, 1,
+_OWN_PARENTS = (-1, 0, 20, 2, 20, 4, 5, 6, 20, 8, 9, 10, 0, 12, 13, 14, 0, 16, 17, 18, 1,
            7, 7, 11, 11)  # fmt: skip
 
+JOINTS, PARENTS = _OWN_JOINTS, _OWN_PARENTS
 try:  # the project-wide definition, once present
     from ..skeletons import NTU25 as _NTU25
 

@@ -86,3 +86,26 @@ def pad_to(joints: np.ndarray, length: int) -> np.ndarray:
         return joints
     tail = np.repeat(joints[-1:], length - joints.shape[0], axis=0)
     return np.concatenate([joints, tail])
+
+
+MAX_FLOOR_OFFSET = 0.5  # metres between a clip's floor estimate and the capture floor z = 0
+MAX_ROOT_SPEED = 12.0  # m/s, faster than a sprint: a root that moves faster has glitched
+
+
+def clip_problems(joints: np.ndarray, fps: float) -> list[str]:
+    """Why a clip ``(F, V, 3)`` (metres, Z up) is not plausible motion capture (empty if it is).
+
+    Two CMU takes in the Daz release (07_12, 09_10) have a root translation about a metre below
+    the floor that jumps between frames; both rules catch them.
+    """
+    problems = []
+    if len(joints) == 0:
+        return ["no frames"]
+    floor = floor_height(joints)
+    if abs(floor) > MAX_FLOOR_OFFSET:
+        problems.append(f"floor at z = {floor:.2f} m, not near the capture floor z = 0")
+    if len(joints) > 1:
+        speed = float(np.linalg.norm(np.diff(joints[:, SPINE_BASE], axis=0), axis=1).max() * fps)
+        if speed > MAX_ROOT_SPEED:
+            problems.append(f"root moves {speed:.1f} m/s between two frames")
+    return problems
