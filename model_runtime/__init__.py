@@ -4,3 +4,7 @@ Only the training and torch-backend modules import torch; everything needed for 
 numpy alone. Imports inside this package are relative, so it also works as a subpackage of the
 built Blender extension.
 """
+
+from .api import CheckpointError, LoadedGenerator, load_generator
+
+__all__ = ["CheckpointError", "LoadedGenerator", "load_generator"]

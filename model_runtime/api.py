@@ -1,0 +1,210 @@
+"""Public inference API: ``load_generator(path)`` and the loaded model's ``generate``.
+
+>>> from model_runtime import load_generator
+>>> g = load_generator("default")                # or our .safetensors, or an authors' .pth
+>>> out = g.generate(["walk", 3], seeds=[1, 2])  # (N, C, T, V) float32 in the model's space
+>>> joints = g.to_joints(out)                    # (N, T, V, 3) metres, Z up
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .checkpoint import Checkpoint, CheckpointError, load_checkpoint, torch_available
+from .numpy_backend import NumpyGenerator
+from .sampling import draw_inputs
+
+DEFAULT_MODEL = "cmu_default.safetensors"
+BACKENDS = ("auto", "numpy", "torch")
+W_MEAN_DRAWS, W_MEAN_SEED = 1000, 0
+
+
+def models_dir() -> Path:
+    """``<repo or extension root>/models``."""
+    return Path(__file__).resolve().parent.parent / "models"
+
+
+def resolve_model_path(path) -> Path:
+    if str(path) == "default":
+        p = models_dir() / DEFAULT_MODEL
+        if not p.is_file():
+            raise FileNotFoundError(
+                f"{p}: the default model is not installed; train and export one (it is written to "
+                f"models/{DEFAULT_MODEL}) or pass the path of a .safetensors or authors' .pth file"
+            )
+        return p
+    return Path(path)
+
+
+class LoadedGenerator:
+    """A generator ready for inference (numpy or torch backend); see ``load_generator``."""
+
+    def __init__(self, checkpoint: Checkpoint, backend: str):
+        self.checkpoint = checkpoint
+        self.config = checkpoint.config
+        self.backend = backend
+        if backend == "torch":
+            from .torch_backend import TorchGenerator
+
+            self._impl = TorchGenerator(checkpoint.config, checkpoint.params, checkpoint.w_mean)
+        else:
+            self._impl = NumpyGenerator(checkpoint.config, checkpoint.params, checkpoint.w_mean)
+        if self._impl.w_mean is None:  # computed once per loaded model, never per call
+            self._impl.compute_w_mean(W_MEAN_DRAWS, seed=W_MEAN_SEED)
+        self._rng = np.random.default_rng()
+
+    # -- facts -------------------------------------------------------------------------------
+    @property
+    def classes(self) -> list[str]:
+        return list(self.config.class_names)
+
+    @property
+    def path(self) -> Path:
+        return self.checkpoint.path
+
+    @property
+    def sha256(self) -> str:
+        return self.checkpoint.sha256
+
+    @property
+    def model_id(self) -> str:
+        """SHA-256 (hex) of the model file: identifies exactly which weights made a motion."""
+        return self.checkpoint.sha256
+
+    @property
+    def w_mean(self) -> np.ndarray:
+        """Truncation centre ``(1, D)`` float32 (stored in the file, or computed once at load)."""
+        return self._impl.w_mean
+
+    @w_mean.setter
+    def w_mean(self, value):
+        w = np.asarray(value, np.float32).reshape(1, -1)
+        if w.shape[1] != self.config.mapping_dim or not np.isfinite(w).all():
+            raise ValueError(
+                f"w_mean: expected {self.config.mapping_dim} finite values, got shape {np.shape(value)}"
+            )
+        self._impl.w_mean = w
+
+    def noise_shapes(self) -> list[tuple[int, int]]:
+        """``(T_l, V_l)`` of the seven per-block noise maps."""
+        return self._impl.noise_shapes()
+
+    # -- generation --------------------------------------------------------------------------
+    def label_indices(self, labels) -> np.ndarray:
+        """Class indices ``(N,)`` int64 from indices and/or class names (case-insensitive)."""
+        items = (
+            [labels]
+            if isinstance(labels, str | int | np.integer)
+            else list(np.asarray(labels, object).ravel())
+        )
+        lookup = {c.lower(): i for i, c in enumerate(self.config.class_names)}
+        out = []
+        for item in items:
+            if isinstance(item, str):
+                if item.lower() not in lookup:
+                    raise ValueError(
+                        f"label {item!r}: not a class of {self.path.name} (classes: {self.classes[:10]}...)"
+                    )
+                out.append(lookup[item.lower()])
+            else:
+                i = int(item)
+                if i != item or not 0 <= i < self.config.n_classes:
+                    raise ValueError(
+                        f"label {item!r}: expected a class index 0..{self.config.n_classes - 1}"
+                    )
+                out.append(i)
+        return np.asarray(out, np.int64)
+
+    def generate(
+        self, labels, z=None, seeds=None, psi: float = 1.0, noise=None, variation: bool = True
+    ) -> np.ndarray:
+        """Generate motions in the model's raw output space.
+
+        :param labels: class indices or names, one per sample (a single one is repeated to match
+            ``z`` or ``seeds``).
+        :param z: ``(N, latent_dim)`` latent codes; drawn when None.
+        :param seeds: ``N`` integers; sample i's z and noise come from ``default_rng(seeds[i])``.
+        :param psi: truncation on W (1 = none), around ``self.w_mean``.
+        :param noise: 7 arrays ``(N, 1, T_l, V_l)`` (see ``noise_shapes``) to replay a pass.
+        :param variation: when False and ``noise`` is None, the per-block noise is zero.
+        :returns: ``(N, C, T, V)`` float32.
+        """
+        lab = self.label_indices(labels)
+        n = len(lab)
+        if z is not None:
+            z = np.asarray(z, np.float32)
+            if z.ndim == 1:
+                z = z[None]
+            if z.ndim != 2 or z.shape[1] != self.config.latent_dim:
+                raise ValueError(f"z: expected shape (N, {self.config.latent_dim}), got {z.shape}")
+        if seeds is not None:
+            seeds = np.atleast_1d(np.asarray(seeds))
+        sizes = (
+            {len(lab)}
+            | ({z.shape[0]} if z is not None else set())
+            | ({len(seeds)} if seeds is not None else set())
+        )
+        if n == 1 and len(sizes) == 2:
+            n = max(sizes)
+            lab = np.repeat(lab, n)
+        elif len(sizes) != 1:
+            raise ValueError(f"labels, z and seeds disagree on the batch size: {sorted(sizes)}")
+        if not np.isfinite(psi):
+            raise ValueError(f"psi: expected a finite number, got {psi}")
+        shapes = self.noise_shapes()
+        if z is None or (noise is None and variation):
+            dz, dnoise = draw_inputs(n, self.config.latent_dim, shapes, seeds=seeds, rng=self._rng)
+            z = dz if z is None else z
+            noise = dnoise if (noise is None and variation) else noise
+        if noise is None:
+            noise = [np.zeros((n, 1, t, v), np.float32) for t, v in shapes]
+        return self._impl.forward(z, lab, noise, psi=float(psi))
+
+    def to_joints(self, out: np.ndarray) -> np.ndarray:
+        """``(N, C, T, V)`` raw output -> ``(N, T, V, 3)`` metres, Z up (``(C, T, V)`` -> ``(T, V, 3)``)."""
+        cfg = self.config
+        if not cfg.has_normalisation:
+            raise ValueError(
+                f"{self.path.name}: the model stores no coordinate normalisation (norm_min/norm_max), "
+                f"so its output cannot be converted to metres; use the raw generate() output"
+            )
+        if cfg.channels != 3:
+            raise ValueError(
+                f"{self.path.name}: to_joints needs 3 coordinate channels, the model has {cfg.channels}"
+            )
+        x = np.asarray(out, np.float32)
+        single = x.ndim == 3
+        x = x[None] if single else x
+        if x.ndim != 4 or x.shape[1] != 3 or x.shape[3] != cfg.num_joints:
+            raise ValueError(
+                f"to_joints: expected (N, 3, T, {cfg.num_joints}), got {np.shape(out)}"
+            )
+        lo = np.asarray(cfg.norm_min, np.float32).reshape(-1)
+        hi = np.asarray(cfg.norm_max, np.float32).reshape(-1)
+        pts = x.transpose(0, 2, 3, 1)  # (N, T, V, 3)
+        joints = ((pts + 1.0) * 0.5 * (hi - lo) + lo).astype(np.float32)
+        return joints[0] if single else joints
+
+
+def load_generator(path, backend: str = "auto", t_size: int | None = None) -> LoadedGenerator:
+    """Load our ``.safetensors`` or an authors' ``.pth`` for inference.
+
+    :param path: a file, or ``"default"`` for ``models/cmu_default.safetensors``.
+    :param backend: ``"numpy"``, ``"torch"`` or ``"auto"`` (torch when importable).
+    :param t_size: frames T (authors' files do not store it: default 64; overrides ours).
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: expected one of {BACKENDS}, got {backend!r}")
+    have_torch = torch_available()
+    if backend == "torch" and not have_torch:
+        raise ImportError(
+            "backend='torch' needs torch, which is not installed; use backend='numpy'"
+        )
+    chosen = "torch" if (backend == "torch" or (backend == "auto" and have_torch)) else "numpy"
+    ck = load_checkpoint(resolve_model_path(path), t_size=t_size, use_torch=chosen == "torch")
+    return LoadedGenerator(ck, chosen)
+
+
+__all__ = ["CheckpointError", "LoadedGenerator", "load_generator", "models_dir"]

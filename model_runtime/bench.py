@@ -1,0 +1,115 @@
+"""Throughput of the generator backends: ``python -m model_runtime.bench``.
+
+Prints samples/s of the numpy and the torch backend (and of the trainable torch module, for
+reference) at batch 1, 32 and 256, and the cost of one truncated call. Timings are the best of
+``--repeats`` runs after a warm-up, with the same inputs and pre-drawn noise for every backend.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .checkpoint import load_checkpoint
+from .config import GeneratorConfig
+from .numpy_backend import NumpyGenerator
+from .sampling import draw_inputs
+
+FIXTURE = (
+    Path(__file__).resolve().parents[2] / "shared/fixtures/kinetic_gan_reference/ntu60_mlp4_t64.pth"
+)
+
+
+def _best(fn, repeats: int) -> float:
+    fn()
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _random_params(cfg: GeneratorConfig) -> dict[str, np.ndarray]:
+    from .architecture import generator_param_shapes
+
+    rng = np.random.default_rng(0)
+    out = {}
+    for k, shape in generator_param_shapes(cfg).items():
+        if k.endswith("num_batches_tracked"):
+            out[k] = np.array(0, np.int64)
+        elif k.endswith("running_var"):
+            out[k] = np.ones(shape, np.float32)
+        else:
+            out[k] = (rng.standard_normal(shape) * 0.05).astype(np.float32)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m model_runtime.bench", description=__doc__)
+    ap.add_argument("--model", default=str(FIXTURE), help="checkpoint (.pth or .safetensors)")
+    ap.add_argument("--batches", default="1,32,256")
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--t-size", type=int, default=None)
+    ap.add_argument("--threads", type=int, default=None, help="torch intra-op threads")
+    args = ap.parse_args(argv)
+    if Path(args.model).is_file():
+        ck = load_checkpoint(args.model, t_size=args.t_size)
+        cfg, params, label = ck.config, ck.params, Path(args.model).name
+    else:
+        cfg = GeneratorConfig(n_classes=60, t_size=args.t_size or 64)
+        params, label = _random_params(cfg), "random NTU-60 weights"
+    backends = {"numpy": NumpyGenerator(cfg, params)}
+    module = None
+    try:
+        import torch
+
+        from .networks_torch import Generator
+        from .torch_backend import TorchGenerator
+
+        if args.threads:
+            torch.set_num_threads(args.threads)
+        backends["torch"] = TorchGenerator(cfg, params)
+        module = Generator.from_params(cfg, params)
+    except ImportError:
+        torch = None
+    for b in backends.values():
+        b.compute_w_mean(1000, seed=0)
+    print(
+        f"model {label}: T={cfg.t_size}, V={cfg.num_joints}, C={cfg.channels}, classes={cfg.n_classes}"
+    )
+    print(f"cpus {os.cpu_count()}, torch threads {torch.get_num_threads() if torch else '-'}")
+    rng = np.random.default_rng(0)
+    shapes = backends["numpy"].noise_shapes()
+    for n in [int(b) for b in args.batches.split(",")]:
+        z, noise = draw_inputs(n, cfg.latent_dim, shapes, rng=rng)
+        labels = rng.integers(0, cfg.n_classes, n)
+        row = []
+        for name, b in backends.items():
+            dt = _best(lambda b=b, z=z, lab=labels, nz=noise: b.forward(z, lab, nz), args.repeats)
+            row.append(f"{name} {n / dt:8.0f}/s ({dt * 1e3:7.2f} ms)")
+        if module is not None:
+            with torch.inference_mode():
+                zt, lt = torch.from_numpy(z), torch.from_numpy(labels)
+                nt = [torch.from_numpy(a) for a in noise]
+                dt = _best(lambda zt=zt, lt=lt, nt=nt: module(zt, lt, noise=nt), args.repeats)
+            row.append(f"torch-module {n / dt:8.0f}/s ({dt * 1e3:7.2f} ms)")
+        print(f"batch {n:4d}: " + " | ".join(row))
+    z, noise = draw_inputs(1, cfg.latent_dim, shapes, rng=rng)
+    for name, b in backends.items():
+        plain = _best(lambda b=b: b.forward(z, [0], noise), args.repeats)
+        trunc = _best(lambda b=b: b.forward(z, [0], noise, psi=0.7), args.repeats)
+        recompute = _best(lambda b=b: b.compute_w_mean(1000, seed=0), args.repeats)
+        print(
+            f"truncation ({name}, batch 1): psi=0.7 costs {1e3 * (trunc - plain):+.3f} ms per call with the "
+            f"cached w_mean; recomputing w_mean per call (as the authors do) would add {recompute * 1e3:.1f} ms"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,232 @@
+"""Pure-numpy float32 forward pass of the Kinetic-GAN generator (batched, no per-sample loops).
+
+This is what runs inside a stock Blender without torch. It computes the same function as
+``networks_torch.Generator`` in eval mode, rearranged for speed:
+
+- BatchNorm (eval, eps 1e-5) is folded into the preceding convolutions;
+- every per-frame, per-joint linear step (graph 1x1 conv, residual 1x1 conv, the three temporal
+  taps) runs at the block's *input* resolution, before the nearest temporal repeat and the joint
+  up-sampling, which commute with them; the residual bias is added after up-sampling, as in the
+  original, so the halving at the coarsest level does not touch it;
+- for the one-joint levels the adjacency is folded into the graph-conv weight;
+- activations are kept joints-first ``(V, N, T, C)`` so that each step is one large matrix product.
+
+Only float32 reordering separates it from the torch reference (<= 1e-5 in the tests).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .architecture import K, generator_blocks
+from .config import GeneratorConfig
+from .graph import Graph
+from .sampling import draw_inputs, w_mean_inputs
+
+BN_EPS = 1e-5
+LRELU = 0.2
+F32 = np.float32
+
+
+def _bn_fold(params: dict, prefix: str):
+    """Scale and shift ``(C,)`` of an eval-mode BatchNorm, in float64."""
+    g = params[f"{prefix}.weight"].astype(np.float64)
+    b = params[f"{prefix}.bias"].astype(np.float64)
+    m = params[f"{prefix}.running_mean"].astype(np.float64)
+    v = params[f"{prefix}.running_var"].astype(np.float64)
+    s = g / np.sqrt(v + BN_EPS)
+    return s, b - m * s
+
+
+def _temporal_taps(c: np.ndarray, z0: np.ndarray, z2: np.ndarray, r: int) -> np.ndarray:
+    """Kernel-3 temporal conv of an input repeated ``r`` times along T, evaluated at T_in.
+
+    ``c``, ``z0``, ``z2`` ``(W, N, T_in, Co)``: centre tap (+ bias, residual), taps of the previous
+    and the next frame. Frame ``r s + q`` of the output sees ``z0[s-1]`` when ``q = 0`` and
+    ``z2[s+1]`` when ``q = r - 1``, otherwise ``z0[s]`` / ``z2[s]``; zero padding at the ends.
+    """
+    if r == 1:
+        out = c
+        out[:, :, 1:] += z0[:, :, :-1]
+        out[:, :, :-1] += z2[:, :, 1:]
+        return out
+    v, n, t_in, co = c.shape
+    first = c + z2
+    first[:, :, 1:] += z0[:, :, :-1]
+    last = c + z0
+    last[:, :, :-1] += z2[:, :, 1:]
+    out = np.empty((v, n, t_in, r, co), np.float32)
+    out[:, :, :, 1:-1] = (c + z0 + z2)[:, :, :, None]
+    out[:, :, :, 0] = first
+    out[:, :, :, -1] = last
+    return out.reshape(v, n, t_in * r, co)
+
+
+class _Block:
+    """Precomputed arrays of one block (see the module docstring)."""
+
+    def __init__(self, spec, params: dict, graph: Graph):
+        p = f"st_gcn_networks.{spec.index}"
+        self.spec = spec
+        ci, co = spec.c_in, spec.c_out
+        level = graph.levels[spec.level]
+        A = level.A.astype(np.float64) * params[f"edge_importance.{spec.index}"]  # (K, V, W)
+        if spec.upsample:
+            up = graph.levels[spec.level].upsample.astype(np.float64)  # (Vc, V)
+            mix = np.einsum("cv,kvw->kcw", up, A)  # (K, Vc, W)
+        else:
+            up = np.eye(level.num_nodes)
+            mix = A
+        self.v_in = mix.shape[1]
+        wg = params[f"{p}.gcn.conv.weight"][:, :, 0, 0].astype(np.float64)  # (K*Co, Ci)
+        wg = wg.reshape(K, co, ci).transpose(0, 2, 1)  # (K, Ci, Co)
+        wt = params[f"{p}.tcn.0.weight"][:, :, :, 0].astype(np.float64)  # (Co, Co, 3)
+        bt = params[f"{p}.tcn.0.bias"].astype(np.float64)
+        if spec.tcn_bn:
+            s, sh = _bn_fold(params, f"{p}.tcn.1")
+            wt, bt = wt * s[:, None, None], bt * s + sh
+        # residual weight (Ci, Co) and bias, or identity, or nothing
+        if spec.residual == "conv":
+            wr = params[f"{p}.residual.0.weight"][:, :, 0, 0].astype(np.float64)  # (Co, Ci)
+            br = params[f"{p}.residual.0.bias"].astype(np.float64)
+            s, sh = _bn_fold(params, f"{p}.residual.1")
+            wr, br = (wr * s[:, None]).T, br * s + sh
+        elif spec.residual == "identity":
+            wr, br = np.eye(ci), np.zeros(co)
+        else:
+            wr, br = None, np.zeros(co)
+        self.has_res = wr is not None
+        self.folded = self.v_in == 1 and mix.shape[2] == 1  # scalar adjacency: fold into weight
+        if self.folded:
+            w_first = np.einsum("k,kio->io", mix[:, 0, 0], wg)
+            blocks = [w_first] + ([wr] if self.has_res else [])
+            self.mix_t = None
+        else:
+            blocks = list(wg) + ([wr] if self.has_res else [])
+            n_in = (K + self.has_res) * self.v_in
+            w_out = mix.shape[2]
+            mix_t = np.zeros((w_out * (1 + self.has_res), n_in))
+            mix_t[:w_out, : K * self.v_in] = mix.reshape(K * self.v_in, w_out).T
+            if self.has_res:
+                mix_t[w_out:, K * self.v_in :] = up.T
+            self.mix_t = mix_t.astype(F32)  # (W [+ W], (K [+ 1]) * Vc)
+        self.w_first = np.concatenate(blocks, axis=1).astype(F32)  # (Ci, n_blocks * Co)
+        self.n_first = len(blocks)
+        # temporal taps stacked: (Co, 3 * Co), tap j = frame t - 1 + j
+        self.w_tcn = np.concatenate([wt[:, :, j].T for j in range(3)], axis=1).astype(F32)
+        self.w_tcn_mid = np.ascontiguousarray(wt[:, :, 1].T, dtype=F32)
+        self.bias = (bt + br).astype(F32)
+        self.noise_w = params[f"{p}.noise.weight"].reshape(-1).astype(F32)
+
+    def __call__(self, x: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        """``x (V_in, N, T_in, Ci) -> (V, N, T_out, Co)``; ``noise (N, 1, T_out, V)``."""
+        s = self.spec
+        v_in, n, t_in, ci = x.shape
+        co = s.c_out
+        h = x.reshape(-1, ci) @ self.w_first  # (V_in*N*T_in, n_first*Co)
+        if self.folded:
+            h = h.reshape(n * t_in, self.n_first, co)
+            y = np.ascontiguousarray(h[:, 0]).reshape(1, n, t_in, co)
+            res = h[:, 1].reshape(1, n, t_in, co) if self.has_res else None
+        else:
+            h = h.reshape(v_in, n * t_in, self.n_first, co).transpose(2, 0, 1, 3)
+            h = np.ascontiguousarray(h).reshape(self.n_first * v_in, n * t_in * co)
+            m = (self.mix_t @ h).reshape(-1, n, t_in, co)  # ((1 + res) * W, N, T_in, Co)
+            w_out = s.num_joints
+            y, res = m[:w_out], (m[w_out:] if self.has_res else None)
+        r = s.t_out // t_in
+        if s.t_out == 1:  # one frame: only the centre tap sees data
+            out = (y.reshape(-1, co) @ self.w_tcn_mid).reshape(-1, n, 1, co)
+            out += self.bias
+            if res is not None:
+                out += res
+        else:
+            z = (y.reshape(-1, co) @ self.w_tcn).reshape(-1, n, t_in, 3, co)
+            z0, z2 = z[:, :, :, 0], z[:, :, :, 2]
+            c = z[:, :, :, 1] + self.bias
+            if res is not None:
+                c += res
+            out = _temporal_taps(c, z0, z2, r)
+        out += self.noise_w * noise.transpose(3, 0, 2, 1)  # (V, N, T, 1)
+        if s.activation == "tanh":
+            return np.tanh(out, out=out)
+        return np.maximum(out, LRELU * out, out=out)
+
+
+class NumpyGenerator:
+    """Eval-mode generator on numpy: ``forward(z (N, latent), labels (N,)) -> (N, C, T, V)``."""
+
+    def __init__(self, config: GeneratorConfig, params: dict, w_mean: np.ndarray | None = None):
+        self.config = config
+        self.specs = generator_blocks(config)
+        graph = Graph(config.skeleton)
+        self.emb = np.asarray(params["label_emb.weight"], F32)
+        self.mlp = [
+            (
+                np.ascontiguousarray(np.asarray(params[f"mlp.mlp.{2 * j}.weight"], F32).T),
+                np.asarray(params[f"mlp.mlp.{2 * j}.bias"], F32),
+            )
+            for j in range(config.mlp_dim)
+        ]
+        self.blocks = [_Block(s, params, graph) for s in self.specs]
+        self.w_mean = None if w_mean is None else np.asarray(w_mean, F32).reshape(1, -1)
+
+    def noise_shapes(self) -> list[tuple[int, int]]:
+        return [(s.t_out, s.num_joints) for s in self.specs]
+
+    def mlp_forward(self, x: np.ndarray) -> np.ndarray:
+        """The mapping MLP alone on ``(N, D)`` rows."""
+        x = np.asarray(x, F32)
+        for w, b in self.mlp:
+            x = x @ w
+            x += b
+            np.maximum(x, LRELU * x, out=x)
+        return x
+
+    def mapping(self, z: np.ndarray, labels: np.ndarray) -> np.ndarray:
+        """``z (N, latent), labels (N,) -> w (N, D)``, label embedding first."""
+        z = np.asarray(z, F32)
+        return self.mlp_forward(np.concatenate([self.emb[np.asarray(labels)], z], axis=1))
+
+    def compute_w_mean(self, n: int = 1000, seed: int | None = 0, z=None) -> np.ndarray:
+        """Mean of the MLP over the authors' ``n`` Gaussian D-vectors; stored in ``w_mean``."""
+        if z is None:
+            z = w_mean_inputs(n, self.config.mapping_dim, seed)
+        self.w_mean = self.mlp_forward(z).mean(axis=0, keepdims=True, dtype=np.float64).astype(F32)
+        return self.w_mean
+
+    def truncate(self, w: np.ndarray, psi: float, w_mean=None) -> np.ndarray:
+        if psi == 1.0:
+            return w
+        wm = self.w_mean if w_mean is None else np.asarray(w_mean, F32).reshape(1, -1)
+        if wm is None:
+            raise ValueError("truncation (psi != 1) needs w_mean: call compute_w_mean() first")
+        return (wm + F32(psi) * (w - wm)).astype(F32)
+
+    def synthesis(self, w: np.ndarray, noise=None, return_blocks: bool = False):
+        """``w (N, D) -> (N, C, T, V)``; ``noise`` = 7 arrays ``(N, 1, T_l, V_l)`` or None."""
+        w = np.asarray(w, F32)
+        n = w.shape[0]
+        if noise is None:
+            _, noise = draw_inputs(n, 0, self.noise_shapes(), draw_z=False)
+        if len(noise) != len(self.blocks):
+            raise ValueError(f"noise: expected {len(self.blocks)} arrays, got {len(noise)}")
+        x = w.reshape(1, n, 1, -1)  # (V, N, T, C)
+        outs = []
+        for i, (block, nz) in enumerate(zip(self.blocks, noise)):
+            nz = np.asarray(nz, F32)
+            want = (n, 1, block.spec.t_out, block.spec.num_joints)
+            if nz.shape != want:
+                raise ValueError(f"noise[{i}]: expected shape {want}, got {nz.shape}")
+            x = block(x, nz)
+            if return_blocks:
+                outs.append(np.ascontiguousarray(x.transpose(1, 3, 2, 0)))
+        out = np.ascontiguousarray(x.transpose(1, 3, 2, 0))  # (N, C, T, V)
+        return (out, outs) if return_blocks else out
+
+    def forward(self, z, labels, noise=None, psi: float = 1.0, w_mean=None, return_blocks=False):
+        """Generate ``(N, C, T, V)`` float32 (see ``networks_torch.Generator.forward``)."""
+        w = self.truncate(self.mapping(z, labels), psi, w_mean)
+        return self.synthesis(w, noise, return_blocks)
+
+    __call__ = forward

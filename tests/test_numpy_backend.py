@@ -1,0 +1,150 @@
+"""The numpy backend against the authors' recorded pass and against the torch reference."""
+
+import numpy as np
+import pytest
+
+from model_runtime.architecture import generator_param_shapes
+from model_runtime.config import GeneratorConfig
+from model_runtime.numpy_backend import NumpyGenerator
+from model_runtime.pth_reader import read_pth_numpy
+from model_runtime.sampling import draw_inputs
+
+FIXTURE = "ntu60_mlp4_t64"
+ATOL_OUT, ATOL_W = 5e-5, 1e-5
+
+
+@pytest.fixture(scope="module")
+def ref(fixture_dir):
+    npz = np.load(fixture_dir / f"{FIXTURE}.npz")
+    return {k: npz[k] for k in npz.files}
+
+
+def _params(ref):
+    return {k[len("param/") :]: v for k, v in ref.items() if k.startswith("param/")}
+
+
+def random_params(cfg: GeneratorConfig, seed: int) -> dict[str, np.ndarray]:
+    """Random weights that keep activations O(1) and exercise BN, noise and edge importance."""
+    rng = np.random.default_rng(seed)
+    out = {}
+    for k, shape in generator_param_shapes(cfg).items():
+        if k.endswith("num_batches_tracked"):
+            out[k] = np.array(7, np.int64)
+        elif k.endswith("running_var"):
+            out[k] = rng.uniform(0.5, 1.5, shape).astype(np.float32)
+        elif k.startswith("edge_importance"):
+            out[k] = rng.uniform(0.5, 1.5, shape).astype(np.float32)
+        elif k.endswith("weight") and len(shape) >= 2 and not k.startswith("label_emb"):
+            fan_in = int(np.prod(shape[1:]))
+            scale = 0.0 if "noise" in k else 1.5 / np.sqrt(fan_in)
+            out[k] = (rng.standard_normal(shape) * scale).astype(np.float32)
+        else:
+            out[k] = (rng.standard_normal(shape) * 0.3).astype(np.float32)
+        if "noise.weight" in k:
+            out[k] = (rng.standard_normal(shape) * 0.5).astype(np.float32)
+    return out
+
+
+def _maxdiff(a, b):
+    return float(np.abs(np.asarray(a, np.float64) - np.asarray(b, np.float64)).max())
+
+
+@pytest.mark.parametrize("source", ["npz", "pth"])
+def test_fixture_replay(ref, fixture_dir, source):
+    params = _params(ref) if source == "npz" else read_pth_numpy(fixture_dir / f"{FIXTURE}.pth")
+    g = NumpyGenerator(GeneratorConfig(n_classes=60), params)
+    noise = [ref[f"noise/{i}"] for i in range(7)]
+    assert _maxdiff(g.mapping(ref["z"], ref["y"]), ref["w"]) <= ATOL_W
+    out, blocks = g.forward(ref["z"], ref["y"], noise=noise, return_blocks=True)
+    assert out.dtype == np.float32 and out.shape == (6, 3, 64, 25)
+    for i, b in enumerate(blocks):
+        assert _maxdiff(b, ref[f"block/{i}"]) <= ATOL_OUT, f"block {i}"
+    assert _maxdiff(out, ref["out"]) <= ATOL_OUT
+    g.compute_w_mean(z=ref["trunc/z1000"])
+    assert _maxdiff(g.w_mean, ref["trunc/w_mean"]) <= ATOL_W
+    assert _maxdiff(g.truncate(g.mapping(ref["z"], ref["y"]), 0.95), ref["trunc/w"]) <= ATOL_W
+    trunc = g.forward(ref["z"], ref["y"], noise=noise, psi=float(ref["trunc/psi"]))
+    assert _maxdiff(trunc, ref["trunc/out_psi095"]) <= ATOL_OUT
+    # a wrong label moves the output far beyond the tolerance (the test can fail)
+    other = g.forward(ref["z"], (ref["y"] + 1) % 60, noise=noise)
+    assert _maxdiff(other, ref["out"]) > 100 * ATOL_OUT
+
+
+def test_w_mean_from_seed_equals_authors_draw(ref):
+    g = NumpyGenerator(GeneratorConfig(n_classes=60), _params(ref))
+    assert _maxdiff(g.compute_w_mean(1000, seed=4001), ref["trunc/w_mean"]) <= ATOL_W
+
+
+@pytest.mark.parametrize("t", [32, 64, 128, 256, 512, 1024])
+@pytest.mark.parametrize("skeleton, c, v", [("ntu25", 3, 25), ("h36m16", 2, 16)])
+def test_shapes_all_lengths(t, skeleton, c, v):
+    cfg = GeneratorConfig(
+        n_classes=5, t_size=t, channels=c, skeleton=skeleton, widths=(32, 16, 16, 8, 8)
+    )
+    g = NumpyGenerator(cfg, random_params(cfg, t))
+    z, noise = draw_inputs(3, cfg.latent_dim, g.noise_shapes(), seeds=[1, 2, 3])
+    out = g.forward(z, [0, 4, 2], noise)
+    assert out.shape == (3, c, t, v) and out.dtype == np.float32
+    assert np.isfinite(out).all() and np.abs(out).max() <= 1.0
+    assert _maxdiff(out[0], out[1]) > 1e-3  # different samples differ
+
+
+def test_authors_widths_h36m_t1024():
+    cfg = GeneratorConfig(n_classes=10, t_size=1024, channels=2, skeleton="h36m16")
+    g = NumpyGenerator(cfg, random_params(cfg, 3))
+    assert g.forward(np.zeros((2, 512), np.float32), [1, 9]).shape == (2, 2, 1024, 16)
+
+
+def test_noise_and_truncation_errors(ref):
+    g = NumpyGenerator(GeneratorConfig(n_classes=60), _params(ref))
+    with pytest.raises(ValueError, match="w_mean"):
+        g.forward(ref["z"], ref["y"], psi=0.5)
+    bad = [ref[f"noise/{i}"] for i in range(7)]
+    bad[3] = bad[3][:, :, :4]
+    with pytest.raises(ValueError, match=r"noise\[3\]: expected shape \(6, 1, 8, 5\)"):
+        g.forward(ref["z"], ref["y"], noise=bad)
+
+
+CONFIGS = [
+    dict(n_classes=7, latent_dim=64, t_size=32, mlp_dim=2, widths=(48, 24, 16, 12, 8)),
+    dict(
+        n_classes=3,
+        latent_dim=32,
+        t_size=128,
+        mlp_dim=1,
+        channels=2,
+        skeleton="h36m16",
+        widths=(16, 16, 8, 8, 4),
+    ),
+    dict(n_classes=12, latent_dim=128, t_size=64, mlp_dim=3, widths=(64, 64, 32, 16, 3)),
+    dict(n_classes=10, latent_dim=512, t_size=256, mlp_dim=4, channels=2, skeleton="h36m16"),
+]
+
+
+@pytest.mark.parametrize("i", range(len(CONFIGS)))
+def test_parity_with_torch_on_random_configurations(i):
+    torch = pytest.importorskip("torch")
+    from model_runtime.networks_torch import Generator
+    from model_runtime.torch_backend import TorchGenerator
+
+    torch.set_num_threads(1)
+    cfg = GeneratorConfig(**CONFIGS[i])
+    params = random_params(cfg, 100 + i)
+    ours, fast = NumpyGenerator(cfg, params), TorchGenerator(cfg, params)
+    module = Generator.from_params(cfg, params)
+    rng = np.random.default_rng(i)
+    n = 5
+    z, noise = draw_inputs(n, cfg.latent_dim, ours.noise_shapes(), rng=rng)
+    labels = rng.integers(0, cfg.n_classes, n)
+    wm = ours.compute_w_mean(200, seed=i)
+    module.compute_w_mean(200, seed=i)
+    assert _maxdiff(module.w_mean, wm) <= ATOL_W
+    for psi in (1.0, 0.6):
+        with torch.no_grad():
+            want, want_blocks = module(z, labels, noise=noise, psi=psi, return_blocks=True)
+        got, got_blocks = ours.forward(z, labels, noise, psi=psi, return_blocks=True)
+        assert _maxdiff(got, want) <= ATOL_W
+        for a, b in zip(got_blocks, want_blocks):
+            assert _maxdiff(a, b) <= ATOL_W * max(1.0, float(b.abs().max()))
+        assert _maxdiff(fast.forward(z, labels, noise, psi=psi, w_mean=wm), want) <= ATOL_W
+    assert np.abs(got).max() > 0.05  # the comparison is not between two near-zero tensors
