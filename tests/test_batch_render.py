@@ -1,0 +1,313 @@
+"""Batch renderer end to end with bpy: videos, labels vs Blender's projection, kill + resume,
+SIGTERM, shards, dry run. The spec is the issue's minimal one (2 classes × 1 clip × 2 cameras ×
+8 frames at 64×48, Workbench) with a small random-weight model; runs that must survive signals
+are separate processes."""
+
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from kinetic_gan_addon.batch import mp4, pose  # noqa: E402
+from kinetic_gan_addon.batch.plan import build_plan  # noqa: E402
+from kinetic_gan_addon.batch.spec import parse_spec  # noqa: E402
+from kinetic_gan_addon.compat import render as compat_render  # noqa: E402
+from kinetic_gan_addon.deps import model_runtime, submodule  # noqa: E402
+
+pytestmark = [pytest.mark.bpy, pytest.mark.slow]
+if not hasattr(model_runtime, "load_generator"):
+    pytest.skip("model_runtime.load_generator is not available yet", allow_module_level=True)
+REPO = Path(__file__).resolve().parents[1]
+CLASSES = ["walk", "jump", "run"]
+SPEC = """\
+[model]
+path = "{model}"
+
+[motion]
+classes = ["walk", "jump"]
+clips_per_class = 1
+frames = 8
+seed = 7
+
+[render]
+engine = "BLENDER_WORKBENCH"
+resolution = [64, 48]
+
+[[cameras]]
+azimuth = 0
+
+[[cameras]]
+azimuth = 45
+"""
+
+
+def _random_model(path: Path) -> Path:
+    """A small generator with random weights whose classes include walk and jump."""
+    checkpoint = submodule("model_runtime.checkpoint")
+    config_mod = submodule("model_runtime.config")
+    arch = submodule("model_runtime.architecture")
+    cfg = config_mod.GeneratorConfig(
+        n_classes=3,
+        latent_dim=16,
+        t_size=32,
+        mlp_dim=2,
+        widths=(16, 16, 8, 8, 8),
+        class_names=CLASSES,
+        norm_min=[-0.6, -0.6, 0.0],
+        norm_max=[0.6, 0.6, 1.7],
+    )
+    rng = np.random.default_rng(0)
+    params = {}
+    for key, shape in arch.generator_param_shapes(cfg).items():
+        if key.endswith("num_batches_tracked"):
+            params[key] = np.zeros(shape, np.int64)
+        elif key.endswith("running_var") or key.endswith(".weight") and len(shape) == 1:
+            params[key] = np.ones(shape, np.float32)
+        elif key.startswith("edge_importance"):
+            params[key] = np.ones(shape, np.float32)
+        else:
+            params[key] = (rng.standard_normal(shape) * 0.3).astype(np.float32)
+    return checkpoint.save_checkpoint(path, params, cfg)
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    root = tmp_path_factory.mktemp("batch")
+    model = _random_model(root / "tiny.safetensors")
+    spec = root / "spec.toml"
+    spec.write_text(SPEC.format(model=model), encoding="utf-8")
+    env = dict(os.environ)
+    env[compat_render.GL_ENV] = "1" if compat_render.gl_available() else "0"
+    return {"root": root, "spec": spec, "env": env}
+
+
+def _cmd(setup, out, *extra):
+    return [
+        sys.executable,
+        "-m",
+        "kinetic_gan_addon.batch",
+        "render",
+        str(setup["spec"]),
+        "--out",
+        str(out),
+        *extra,
+    ]
+
+
+def _run(setup, out, *extra, check=True):
+    proc = subprocess.run(
+        _cmd(setup, out, *extra),
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=setup["env"],
+        timeout=300,
+    )
+    if check:
+        assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc
+
+
+def _tree(out: Path) -> dict[str, bytes]:
+    return {
+        p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()
+    }
+
+
+def _no_partials(out: Path):
+    left = [p for p in out.rglob("*") if p.name.endswith(".partial")]
+    assert left == []
+
+
+@pytest.fixture(scope="module")
+def reference(setup):
+    out = setup["root"] / "reference"
+    proc = _run(setup, out)
+    return out, proc
+
+
+def test_full_run_outputs(reference):
+    out, proc = reference
+    assert "data set complete" in proc.stderr and "frames/s" in proc.stderr
+    rows = [json.loads(x) for x in (out / "manifest.jsonl").read_text().splitlines()]
+    assert [r["clip"] for r in rows] == ["S001P001R001A001", "S001P001R001A002"]
+    assert [r["class_name"] for r in rows] == ["walk", "jump"]
+    for row in rows:
+        clip = out / "clips" / row["clip"]
+        labels = json.loads((clip / "labels.json").read_text())
+        assert labels["class_id"] == row["class_id"] and labels["seed"] == 7
+        assert labels["frames"] == 8 and labels["resolution"] == [64, 48] and labels["fps"] == 30.0
+        assert labels["model"]["hash"] and labels["character"]["kind"] == "mannequin"
+        assert len(labels["cameras"]) == 2
+        assert np.load(clip / "joints3d.npy").shape == (8, 25, 3)
+        for cam in labels["cameras"]:
+            assert len(cam["extrinsics"]) == 8 and np.array(cam["K"]).shape == (3, 3)
+            c = f"C{cam['index']:03d}"
+            assert np.load(clip / f"joints2d_{c}.npy").shape == (8, 25, 2)
+            assert np.load(clip / f"joints2d_{c}_inframe.npy").dtype == bool
+            video = clip / f"{cam['name']}.mp4"
+            info = mp4.video_info(video)
+            assert (info.frames, info.width, info.height, info.codec) == (8, 64, 48, "avc1")
+            movie = bpy.data.movieclips.load(str(video))  # Blender's own reading of the file
+            try:
+                assert movie.frame_duration == 8 and tuple(movie.size) == (64, 48)
+            finally:
+                bpy.data.movieclips.remove(movie)
+            ntu = submodule("model_runtime.data.ntu_skeleton")
+            frames = ntu.read_skeleton(clip / f"{cam['name']}.skeleton")
+            assert len(frames) == 8 and len(frames[0]) == 1
+        files_listed = {e["path"] for e in row["files"]}
+        assert all((out / p).is_file() for p in files_listed)
+    ann = pickle.loads((out / "pyskl_2d.pkl").read_bytes())
+    assert len(ann["annotations"]) == 4
+    a0 = ann["annotations"][0]
+    assert a0["keypoint"].shape == (1, 8, 25, 2) and a0["keypoint_score"].shape == (1, 8, 25)
+    assert a0["img_shape"] == (48, 64) and a0["total_frames"] == 8
+    assert sorted(ann["split"]["train"] + ann["split"]["val"]) == sorted(
+        a["frame_dir"] for a in ann["annotations"]
+    )
+    assert (out / "contact_sheet.png").read_bytes().startswith(b"\x89PNG")
+    _no_partials(out)
+
+
+def test_dry_run_writes_nothing(setup):
+    out = setup["root"] / "dry"
+    proc = _run(setup, out, "--dry-run")
+    assert "S001P001R001A002" in proc.stdout and "32 to render" in proc.stdout
+    assert not out.exists()
+
+
+def test_unknown_class_writes_nothing(setup, tmp_path):
+    spec = tmp_path / "bad.toml"
+    spec.write_text(setup["spec"].read_text().replace('"jump"', '"jmup"'))
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "kinetic_gan_addon.batch", "render", str(spec), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=setup["env"],
+    )
+    assert proc.returncode == 2 and "motion.classes" in proc.stderr and "'jmup'" in proc.stderr
+    assert not out.exists()
+
+
+def _wait_rows(out: Path, n: int, proc, timeout=120.0):
+    start = time.monotonic()
+    m = out / "manifest.jsonl"
+    while time.monotonic() - start < timeout:
+        if m.is_file() and m.read_text().count("\n") >= n:
+            return
+        assert proc.poll() is None, proc.communicate()[1][-3000:]
+        time.sleep(0.01)
+    raise AssertionError("no manifest row in time")
+
+
+def _labels(out: Path) -> dict[str, bytes]:
+    return {k: v for k, v in _tree(out).items() if not k.endswith(".mp4")}
+
+
+def test_sigkill_then_resume_gives_the_same_data_set(setup, reference):
+    ref_out, _ = reference
+    out = setup["root"] / "killed"
+    proc = subprocess.Popen(
+        _cmd(setup, out), cwd=REPO, env=setup["env"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    _wait_rows(out, 1, proc)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate()
+    rows = (out / "manifest.jsonl").read_text().splitlines()
+    assert len(rows) == 1  # the second clip was lost, nothing else
+    second = _run(setup, out)
+    assert "1 clip(s) already finished, skipped" in second.stderr
+    assert "1 clip(s) rendered" in second.stderr
+    assert (out / "manifest.jsonl").read_bytes() == (ref_out / "manifest.jsonl").read_bytes()
+    assert _labels(out) == _labels(ref_out)
+    assert _tree(out) == _tree(ref_out)  # the videos are byte-identical too
+    _no_partials(out)
+
+
+def test_sigterm_stops_after_the_clip_and_resumes(setup, reference):
+    ref_out, _ = reference
+    out = setup["root"] / "terminated"
+    proc = subprocess.Popen(
+        _cmd(setup, out), cwd=REPO, env=setup["env"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    _wait_rows(out, 1, proc)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode in (0, 130), err[-2000:]
+    _no_partials(out)
+    if proc.returncode == 130:  # the signal came before the last clip finished
+        assert b"SIGTERM" in err and b"resume" in err
+        assert not (out / "pyskl_2d.pkl").exists()
+    _run(setup, out)
+    assert _tree(out) == _tree(ref_out)
+
+
+def test_shards_add_up_to_the_unsharded_data_set(setup, reference):
+    ref_out, _ = reference
+    out = setup["root"] / "sharded"
+    first = _run(setup, out, "--shard", "1/2")
+    assert "1 clip(s) rendered" in first.stderr and "this shard is done" in first.stderr
+    assert [json.loads(x)["clip"] for x in (out / "manifest.jsonl").read_text().splitlines()] == [
+        "S001P001R001A001"
+    ]
+    second = _run(setup, out, "--shard", "2/2")
+    assert "data set complete" in second.stderr
+    assert _tree(out) == _tree(ref_out)
+
+
+def test_2d_joints_match_world_to_camera_view(setup, tmp_path):
+    """In this process: render one clip, then check its labels against the evaluated scene."""
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    from kinetic_gan_addon.batch import worker
+    from kinetic_gan_addon.batch.spec import check_classes
+
+    spec = parse_spec(setup["spec"])
+    g = model_runtime.load_generator(spec.model)
+    items = build_plan(spec, list(g.classes), check_classes(spec, list(g.classes)))
+    try:
+        worker.render_clip(items[1], tmp_path, spec)
+        stage = worker.worker_for(spec).stage
+        clip = tmp_path / "clips" / items[1].name
+        joints = np.load(clip / "joints3d.npy").astype(np.float64)
+        labels = json.loads((clip / "labels.json").read_text())
+        sc = stage.scene
+        arm = stage.character
+        w, h = spec.resolution
+        J = pose._skeleton.J
+        checked = 0
+        for c, cam_label in enumerate(labels["cameras"]):
+            uv = np.load(clip / f"joints2d_C{cam_label['index']:03d}.npy")
+            stage.aim(c, np.array(cam_label["extrinsics"][0]), cam_label["focal_length_mm"])
+            cam = stage.cameras[c]
+            for t in range(spec.frames):
+                sc.frame_set(t + 1)
+                # the mannequin's evaluated bones sit on the labelled joints
+                for pb in arm.pose.bones:
+                    a = pose.SEGMENTS[pb.name][0]
+                    head = np.array(arm.matrix_world @ pb.head)
+                    np.testing.assert_allclose(head, joints[t, J[a]], atol=2e-3)
+                for v in range(25):
+                    p = world_to_camera_view(sc, cam, Vector(joints[t, v].tolist()))
+                    if p.z <= 0:
+                        continue
+                    expect = (p.x * w - 0.5, (1.0 - p.y) * h - 0.5)
+                    assert abs(uv[t, v, 0] - expect[0]) < 0.5 and abs(uv[t, v, 1] - expect[1]) < 0.5
+                    checked += 1
+        assert checked > 100
+    finally:
+        worker._WORKERS.clear()
+        bpy.ops.wm.read_factory_settings(use_empty=True)
