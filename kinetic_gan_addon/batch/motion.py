@@ -1,6 +1,7 @@
 """Load the generator once and make the (T, 25, 3) joints of a plan item (numpy, no bpy)."""
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -13,14 +14,8 @@ class ModelInfo:
     class_names: list[str]
     fps: float
     t_size: int
-    model_id: str
-    model_hash: str
-
-
-def _config_value(config, name, default=None):
-    if isinstance(config, dict):
-        return config.get(name, default)
-    return getattr(config, name, default)
+    model_id: str  # the model file's name
+    model_hash: str  # SHA-256 of the model file
 
 
 def load(spec: Spec):
@@ -28,16 +23,14 @@ def load(spec: Spec):
     path = spec.model if spec.model == "default" else str(spec.resolved_path(spec.model))
     try:
         g = model_runtime.load_generator(path, backend=spec.backend, t_size=spec.t_size)
-    except (OSError, ValueError, KeyError) as exc:
+    except (OSError, ValueError, ImportError) as exc:
         raise SpecError(f"{spec.path}: model.path: cannot load {path}: {exc}") from exc
-    cfg = g.config
-    names = list(getattr(g, "classes", None) or _config_value(cfg, "class_names"))
     info = ModelInfo(
-        class_names=names,
-        fps=float(_config_value(cfg, "fps", 30.0)),
-        t_size=int(_config_value(cfg, "t_size")),
-        model_id=str(getattr(g, "model_id", "") or ""),
-        model_hash=str(getattr(g, "model_hash", "") or getattr(g, "hash", "") or ""),
+        class_names=list(g.classes),
+        fps=float(g.config.fps),
+        t_size=int(g.config.t_size),
+        model_id=Path(str(g.path)).name,
+        model_hash=str(g.sha256),
     )
     return g, info
 
