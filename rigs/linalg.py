@@ -51,6 +51,8 @@ def swing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Rodrigues: rotation matrices about unit ``axis`` ``(..., 3)`` by ``angle`` ``(...)``."""
+    angle = np.asarray(angle, dtype=np.float64)
+    axis = np.broadcast_to(axis, np.broadcast_shapes(axis.shape, angle.shape + (3,)))
     x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
     c = np.cos(angle)
     s = np.sin(angle)

@@ -45,6 +45,10 @@ class Plan:
     leg_length: float  # rig thigh + shin length (armature units)
     ground: float  # rest z of the lowest foot point
 
+    @property
+    def by_name(self) -> dict[str, RolePlan]:
+        return {rp.name: rp for rp in self.roles}
+
 
 def _point(rest: RigRest, bone: int, frac: float) -> np.ndarray:
     return rest.heads[bone] + frac * (rest.tails[bone] - rest.heads[bone])

@@ -23,13 +23,15 @@ from .linalg import (
     rotation_power,
     swing,
     twist_angle,
+    wrap_angle,
 )
 from .plan import Plan, RolePlan, make_plan
 from .preset import Preset, load_preset
 from .rest import RigRest
 from .skeleton import NTU_JOINTS, J
 
-BEND_LO, BEND_HI = np.sin(np.radians(8.0)), np.sin(np.radians(25.0))
+FOREARM_TWIST = 0.5  # share of the hand's twist the forearm takes
+BEND_LO, BEND_HI = np.sin(np.radians(10.0)), np.sin(np.radians(40.0))
 
 
 @dataclass
@@ -72,14 +74,40 @@ def _ref(rp: RolePlan, x: np.ndarray, d: np.ndarray, parent_d: np.ndarray) -> np
     sin_bend = np.linalg.norm(n, axis=-1) / np.maximum(
         np.linalg.norm(upper, axis=-1) * np.linalg.norm(lower, axis=-1), 1e-12
     )
-    # straight limb: the plane is undefined, carry the rest normal with the parent and the
-    # smallest swing onto the upper segment instead
+    # The limb plane is undefined when the limb is straight. The base is the rest normal carried
+    # by the parent and the smallest swing onto the segment; the plane's twist about the segment
+    # relative to that base is measured where the limb is bent and interpolated over time where
+    # it is (nearly) straight, so the twist never jumps.
     carried_dir = np.einsum("tij,j->ti", parent_d, rp.rest_dir)
     carried_normal = np.einsum("tij,j->ti", parent_d, rp.rest_limb_normal)
-    fallback = np.einsum("tij,tj->ti", swing(carried_dir, d), carried_normal)
+    base = np.einsum("tij,tj->ti", swing(carried_dir, d), carried_normal)
+    axis = normalize(d)
+    nn = normalize(n)
+    phi_obs = np.arctan2(np.sum(axis * np.cross(base, nn), -1), np.sum(base * nn, -1))
     w = np.clip((sin_bend - BEND_LO) / (BEND_HI - BEND_LO), 0.0, 1.0)
     w = w * w * (3 - 2 * w)
-    return w[:, None] * normalize(n) + (1 - w[:, None]) * fallback
+    sure = w > 0.5
+    if sure.any():
+        frames = np.arange(len(x))
+        phi_fill = np.interp(frames, frames[sure], np.unwrap(phi_obs[sure]))
+    else:
+        phi_fill = np.zeros(len(x))
+    phi = phi_fill + w * wrap_angle(phi_obs - phi_fill)
+    return np.einsum("tij,tj->ti", axis_angle_matrix(axis, phi), base)
+
+
+def _hand_twist(plan: Plan, rp: RolePlan, x: np.ndarray, d: np.ndarray, dr: np.ndarray):
+    """Share the forearm's twist halfway between the elbow plane and the hand."""
+    hand = plan.by_name.get("hand." + rp.name[-1])
+    if hand is None:
+        return dr
+    d_hand = frame(x[:, J[hand.role.b]] - x[:, J[hand.role.a]], _ref(hand, x, None, None))
+    d_hand = d_hand @ hand.rest_frame.T
+    carried = swing(np.einsum("tij,j->ti", d_hand, rp.rest_dir), d) @ d_hand
+    axis = normalize(d)
+    tau = twist_angle(carried @ np.swapaxes(dr, -1, -2), axis)
+    # sin keeps the share continuous where the twist wraps at ±180° (there it is ambiguous)
+    return axis_angle_matrix(axis, FOREARM_TWIST * np.sin(tau)) @ dr
 
 
 def solve_world(plan: Plan, x: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -102,6 +130,8 @@ def solve_world(plan: Plan, x: np.ndarray) -> tuple[np.ndarray, dict]:
             r = _ref(rp, x, d, parent_d)
         refs[rp.name] = r
         dr = frame(d, r) @ rp.rest_frame.T
+        if rp.name.startswith("forearm."):
+            dr = _hand_twist(plan, rp, x, d, dr)
         distribute(rp, parent_d, dr, table)
     return table, refs
 
