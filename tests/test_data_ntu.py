@@ -1,0 +1,202 @@
+"""NTU RGB+D ``.skeleton`` files and the authors' ``.npy``/``.pkl`` pair."""
+
+from __future__ import annotations
+
+import os
+import pickle
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from model_runtime.data import authors_npy as an
+from model_runtime.data import ntu_skeleton as ns
+from model_runtime.data.errors import AuthorsFormatError, DataFormatError, SkeletonFormatError
+
+RNG = np.random.default_rng(7)
+
+
+def make_body(body_id: int, seed: int) -> ns.Body:
+    r = np.random.default_rng(seed)
+    joints = r.normal(size=(25, 12))
+    joints[:, 11] = r.integers(0, 3, size=25)
+    info = np.array([0, 1, 2, 0, 1, 0, r.normal(), r.normal(), 2], dtype=np.float64)
+    return ns.Body(joints=joints, body_id=body_id, info=info)
+
+
+def frames_two_people(n: int = 5) -> list[ns.Frame]:
+    frames = []
+    for t in range(n):
+        bodies = [make_body(72057594037931101, t)]
+        if t % 2:
+            bodies.append(make_body(72057594037931102, 100 + t))
+        frames.append(bodies)
+    frames.append([])  # a frame where nobody is tracked
+    return frames
+
+
+def test_round_trip_two_bodies_exact(tmp_path):
+    frames = frames_two_people()
+    path = tmp_path / "S001C001P001R001A001.skeleton"
+    ns.write_skeleton(path, frames)
+    back = ns.read_skeleton(path)
+    assert [len(f) for f in back] == [len(f) for f in frames]
+    for fa, fb in zip(frames, back):
+        for a, b in zip(fa, fb):
+            assert a.body_id == b.body_id
+            np.testing.assert_array_equal(a.joints, b.joints)
+            np.testing.assert_array_equal(a.info, b.info)
+    assert os.listdir(tmp_path) == [path.name]
+
+
+def test_layout_matches_the_ntu_format(tmp_path):
+    path = tmp_path / "a.skeleton"
+    ns.write_skeleton(path, [[ns.body_from_xyz(np.ones((25, 3)), body_id=42)]])
+    lines = path.read_text().splitlines()
+    assert lines[0] == "1" and lines[1] == "1"
+    assert lines[2].split()[0] == "42" and len(lines[2].split()) == 10
+    assert lines[3] == "25" and len(lines) == 4 + 25
+    assert all(len(ln.split()) == 12 for ln in lines[4:])
+    assert lines[4].split()[11] == "2"  # tracking state written as an integer
+
+
+def test_to_array_and_camera_to_world():
+    frames = frames_two_people()
+    arr = ns.to_array(frames, max_bodies=2)
+    assert arr.shape == (2, len(frames), 25, 3)
+    np.testing.assert_array_equal(arr[0, 0], frames[0][0].joints[:, :3])
+    assert not arr[1, 0].any() and arr[1, 1].any() and not arr[:, -1].any()
+    p = RNG.normal(size=(4, 25, 3))
+    np.testing.assert_allclose(ns.world_to_camera(ns.camera_to_world(p)), p)
+    # camera y (up) becomes world z; depth (camera z) becomes world y
+    np.testing.assert_allclose(ns.camera_to_world([1.0, 2.0, 3.0]), [-1.0, 3.0, 2.0])
+    r = ns.camera_to_world(np.eye(3))
+    assert np.linalg.det(r) == pytest.approx(1.0)  # a rotation: no handedness flip
+
+
+def _text(frames) -> str:
+    return ns.format_skeleton(frames)
+
+
+def test_wrong_joint_count_names_frame_and_body(tmp_path):
+    lines = _text(frames_two_people()).split("\n")
+    # frame 1 is the first with two bodies: header(1) + frame0(1 + 1 + 1 + 25) + count(1) + body0(27)
+    i = 1 + 28 + 1 + 27 + 1  # the joint count line of frame 1, body 1
+    assert lines[i] == "25"
+    lines[i] = "24"
+    bad = tmp_path / "bad.skeleton"
+    bad.write_text("\n".join(lines))
+    with pytest.raises(
+        SkeletonFormatError, match=r"bad\.skeleton, frame 1, body 1, line \d+: 24 joints"
+    ):
+        ns.read_skeleton(bad)
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda ls: ls[:40], "file ends early"),
+        (lambda ls: ls[:5] + ["0.1 x 0.3 0 0 0 0 1 0 0 0 2"] + ls[6:], "non-numeric"),
+        (lambda ls: ls[:5] + ["0.1 nan 0.3 0 0 0 0 1 0 0 0 2"] + ls[6:], "NaN"),
+        (lambda ls: ls[:5] + ["0.1 0.3 0 0 0 0 1 0 0 0 2"] + ls[6:], "11 values, expected 12"),
+        (lambda ls: ["x"] + ls[1:], "bad frame count"),
+        (lambda ls: ls + ["7"], "text after the last frame"),
+    ],
+)
+def test_malformed_files(edit, message):
+    lines = _text(frames_two_people(2)).split("\n")
+    with pytest.raises(SkeletonFormatError, match=message):
+        ns.parse_skeleton("\n".join(edit(lines)), "s.skeleton")
+
+
+def test_writer_validates_and_leaves_no_file(tmp_path):
+    path = tmp_path / "out.skeleton"
+    bad = make_body(1, 0)
+    bad.joints = bad.joints[:24]
+    with pytest.raises(SkeletonFormatError, match="frame 1, body 0"):
+        ns.write_skeleton(path, [[make_body(1, 1)], [bad]])
+    nan = make_body(1, 0)
+    nan.joints[3, 0] = np.nan
+    with pytest.raises(SkeletonFormatError, match="NaN"):
+        ns.write_skeleton(path, [[nan]])
+    frac = make_body(1, 0)
+    frac.joints[0, 11] = 1.5
+    with pytest.raises(SkeletonFormatError, match="integers"):
+        ns.write_skeleton(path, [[frac]])
+    assert os.listdir(tmp_path) == []
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_fuzz_skeleton_reader(data):
+    text = _text(frames_two_people(2))
+    cut = data.draw(st.integers(0, len(text)))
+    junk = data.draw(st.text(alphabet=st.sampled_from(list("0123456789 .-\nxe")), max_size=12))
+    at = data.draw(st.integers(0, cut))
+    mutated = text[:at] + junk + text[at:cut]
+    try:
+        frames = ns.parse_skeleton(mutated, "fuzz.skeleton")
+    except SkeletonFormatError:
+        return
+    for fr in frames:
+        for b in fr:
+            assert b.joints.shape == (25, 12) and np.isfinite(b.joints).all()
+
+
+def test_authors_round_trip(tmp_path):
+    data = RNG.normal(size=(4, 3, 16, 25, 2)).astype(np.float32)
+    names = [f"S001C001P001R001A00{k}.skeleton" for k in range(4)]
+    an.save_authors(tmp_path / "d.npy", tmp_path / "l.pkl", data, names, [0, 5, 2, 5])
+    got, got_names, labels = an.load_authors(tmp_path / "d.npy", tmp_path / "l.pkl")
+    np.testing.assert_array_equal(got, data)
+    assert got_names == names and labels.tolist() == [0, 5, 2, 5]
+    j = an.to_joints(got, body=1)
+    assert j.shape == (4, 16, 25, 3)
+    np.testing.assert_array_equal(j[2, 3, 4], data[2, :, 3, 4, 1])
+
+
+class Sneaky:
+    def __reduce__(self):
+        return (os.mkdir, ("pwned",))
+
+
+def test_restricted_unpickler_refuses_code(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "evil.pkl").write_bytes(pickle.dumps((["a"], [Sneaky()])))
+    with pytest.raises(AuthorsFormatError, match="refusing to load"):
+        an.load_labels(tmp_path / "evil.pkl")
+    assert not (tmp_path / "pwned").exists()
+    (tmp_path / "np.pkl").write_bytes(pickle.dumps((["a"], [np.int64(3)])))
+    with pytest.raises(AuthorsFormatError, match="numpy"):
+        an.load_labels(tmp_path / "np.pkl")
+
+
+@pytest.mark.parametrize(
+    "obj, message",
+    [
+        (["a", "b", "c"], "pair"),
+        ((["a"], [1, 2]), "1 names but 2 labels"),
+        ((["a"], ["x"]), "list of int"),
+    ],
+)
+def test_label_structure_checked(tmp_path, obj, message):
+    (tmp_path / "l.pkl").write_bytes(pickle.dumps(obj))
+    with pytest.raises(AuthorsFormatError, match=message):
+        an.load_labels(tmp_path / "l.pkl")
+
+
+def test_authors_data_checks(tmp_path):
+    np.save(tmp_path / "obj.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    with pytest.raises(AuthorsFormatError):
+        an.load_data(tmp_path / "obj.npy")
+    np.save(tmp_path / "flat.npy", np.zeros((2, 3, 4)))
+    with pytest.raises(AuthorsFormatError, match=r"\(N, C, T, V, M\)"):
+        an.load_data(tmp_path / "flat.npy")
+    an.save_authors(
+        tmp_path / "d.npy", tmp_path / "l.pkl", np.zeros((3, 3, 2, 25, 2)), list("abc"), [0, 1, 2]
+    )
+    (tmp_path / "l2.pkl").write_bytes(pickle.dumps((["a"], [0])))
+    with pytest.raises(AuthorsFormatError, match="1 labels for 3 samples"):
+        an.load_authors(tmp_path / "d.npy", tmp_path / "l2.pkl")
+    assert issubclass(AuthorsFormatError, DataFormatError)
