@@ -190,7 +190,7 @@ def auto_map(bone_names, parents, rest=None) -> Preset:
     if head is not None:
         roles["head"], score["head"] = [head], 1.0
     if pelvis is not None and head is not None:
-        _trunk(roles, score, pelvis, head, par)
+        _trunk(roles, score, pelvis, head, par, info)
     if rest is not None:
         _check_symmetry(roles, score, rest)
 
@@ -241,15 +241,18 @@ def _main_child(i: int, par: list[int], allowed, info) -> int | None:
     return max(kids, key=lambda j: _subtree(j, par)) if kids else None
 
 
-def _trunk(roles, score, pelvis, head, par) -> None:
+def _trunk(roles, score, pelvis, head, par, info) -> None:
     path = _ancestors(head, par)  # head ... pelvis ... root
     if pelvis not in path:
         return
     column = list(reversed(path[1 : path.index(pelvis)]))  # pelvis (excl.) -> head (excl.)
     clav_parents = [par[roles[f"clavicle.{s}"][0]] for s in "LR" if f"clavicle.{s}" in roles]
     chest_top = next((c for c in clav_parents if c in column), None)
-    if chest_top is None:
-        return
+    if chest_top is None:  # no clavicles: the chest ends below the first neck-named bone
+        body = [c for c in column if "neck" not in info[c][1]]
+        if not body:
+            return
+        chest_top = body[-1]
     k = column.index(chest_top) + 1
     body, neck = column[:k], column[k:]
     n_chest = k // 2

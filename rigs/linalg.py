@@ -71,42 +71,23 @@ def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_quat(m: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` -> unit quaternions ``(..., 4)`` (w ≥ 0 not enforced)."""
+    """Rotation matrices ``(..., 3, 3)`` -> unit quaternions ``(..., 4)`` (w, x, y, z), w ≥ 0.
+
+    Each component's magnitude comes from the diagonal, its sign from the off-diagonal terms (a
+    small component is then accurate to ~1e-8, far below what animation needs).
+    """
     m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
-    tr = m00 + m11 + m22
     q = np.empty(m.shape[:-2] + (4,))
-    # four candidate formulas; pick the numerically largest component per element
-    cand = np.stack([tr, m00, m11, m22], axis=-1)
-    k = np.argmax(cand, axis=-1)
-    r = np.sqrt(
-        np.maximum(1.0 + 2.0 * np.take_along_axis(cand, k[..., None], -1)[..., 0] - tr, EPS)
+    q[..., 0] = np.sqrt(np.maximum(1.0 + m00 + m11 + m22, 0.0))
+    q[..., 1] = np.copysign(
+        np.sqrt(np.maximum(1.0 + m00 - m11 - m22, 0.0)), m[..., 2, 1] - m[..., 1, 2]
     )
-    s = 0.5 / r
-    w = np.select(
-        [k == 0, k == 1, k == 2],
-        [0.5 * r, (m[..., 2, 1] - m[..., 1, 2]) * s, (m[..., 0, 2] - m[..., 2, 0]) * s],
-        (m[..., 1, 0] - m[..., 0, 1]) * s,
+    q[..., 2] = np.copysign(
+        np.sqrt(np.maximum(1.0 - m00 + m11 - m22, 0.0)), m[..., 0, 2] - m[..., 2, 0]
     )
-    x = np.select(
-        [k == 0, k == 1, k == 2],
-        [(m[..., 2, 1] - m[..., 1, 2]) * s, 0.5 * r, (m[..., 0, 1] + m[..., 1, 0]) * s],
-        (m[..., 0, 2] + m[..., 2, 0]) * s,
+    q[..., 3] = np.copysign(
+        np.sqrt(np.maximum(1.0 - m00 - m11 + m22, 0.0)), m[..., 1, 0] - m[..., 0, 1]
     )
-    y = np.select(
-        [k == 0, k == 1, k == 2],
-        [(m[..., 0, 2] - m[..., 2, 0]) * s, (m[..., 0, 1] + m[..., 1, 0]) * s, 0.5 * r],
-        (m[..., 1, 2] + m[..., 2, 1]) * s,
-    )
-    z = np.select(
-        [k == 0, k == 1, k == 2],
-        [
-            (m[..., 1, 0] - m[..., 0, 1]) * s,
-            (m[..., 0, 2] + m[..., 2, 0]) * s,
-            (m[..., 1, 2] + m[..., 2, 1]) * s,
-        ],
-        0.5 * r,
-    )
-    q[..., 0], q[..., 1], q[..., 2], q[..., 3] = w, x, y, z
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 

@@ -31,6 +31,18 @@ from .rest import RigRest
 from .skeleton import NTU_JOINTS, J
 
 FOREARM_TWIST = 0.5  # share of the hand's twist the forearm takes
+
+
+def mv(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``(T, 3, 3) @ (3,)`` -> ``(T, 3)``."""
+    return m @ v
+
+
+def mvt(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``(T, 3, 3) @ (T, 3)`` -> ``(T, 3)``."""
+    return (m @ v[..., None])[..., 0]
+
+
 BEND_LO, BEND_HI = np.sin(np.radians(10.0)), np.sin(np.radians(40.0))
 
 
@@ -78,9 +90,9 @@ def _ref(rp: RolePlan, x: np.ndarray, d: np.ndarray, parent_d: np.ndarray) -> np
     # by the parent and the smallest swing onto the segment; the plane's twist about the segment
     # relative to that base is measured where the limb is bent and interpolated over time where
     # it is (nearly) straight, so the twist never jumps.
-    carried_dir = np.einsum("tij,j->ti", parent_d, rp.rest_dir)
-    carried_normal = np.einsum("tij,j->ti", parent_d, rp.rest_limb_normal)
-    base = np.einsum("tij,tj->ti", swing(carried_dir, d), carried_normal)
+    carried_dir = mv(parent_d, rp.rest_dir)
+    carried_normal = mv(parent_d, rp.rest_limb_normal)
+    base = mvt(swing(carried_dir, d), carried_normal)
     axis = normalize(d)
     nn = normalize(n)
     phi_obs = np.arctan2(np.sum(axis * np.cross(base, nn), -1), np.sum(base * nn, -1))
@@ -93,7 +105,7 @@ def _ref(rp: RolePlan, x: np.ndarray, d: np.ndarray, parent_d: np.ndarray) -> np
     else:
         phi_fill = np.zeros(len(x))
     phi = phi_fill + w * wrap_angle(phi_obs - phi_fill)
-    return np.einsum("tij,tj->ti", axis_angle_matrix(axis, phi), base)
+    return mvt(axis_angle_matrix(axis, phi), base)
 
 
 def _hand_twist(plan: Plan, rp: RolePlan, x: np.ndarray, d: np.ndarray, dr: np.ndarray):
@@ -103,7 +115,7 @@ def _hand_twist(plan: Plan, rp: RolePlan, x: np.ndarray, d: np.ndarray, dr: np.n
         return dr
     d_hand = frame(x[:, J[hand.role.b]] - x[:, J[hand.role.a]], _ref(hand, x, None, None))
     d_hand = d_hand @ hand.rest_frame.T
-    carried = swing(np.einsum("tij,j->ti", d_hand, rp.rest_dir), d) @ d_hand
+    carried = swing(mv(d_hand, rp.rest_dir), d) @ d_hand
     axis = normalize(d)
     tau = twist_angle(carried @ np.swapaxes(dr, -1, -2), axis)
     # sin keeps the share continuous where the twist wraps at ±180° (there it is ambiguous)
@@ -150,8 +162,8 @@ def distribute(rp: RolePlan, parent_d: np.ndarray, dr: np.ndarray, table: np.nda
             table[:, slot] = dr @ axis_angle_matrix(rp.rest_dir, -(1 - ws[k]) * tau)
         return
     parts = [parent_d @ rotation_power(rel, w) for w in ws[:-1]] + [dr]
-    chord = sum(np.einsum("tij,j->ti", p, v) for p, v in zip(parts, rp.rest_vecs))
-    fix = swing(chord, np.einsum("tij,j->ti", dr, rp.rest_vecs.sum(axis=0)))
+    chord = sum(mv(p, v) for p, v in zip(parts, rp.rest_vecs))
+    fix = swing(chord, mv(dr, rp.rest_vecs.sum(axis=0)))
     for slot, p in zip(rp.slots, parts):
         table[:, slot] = fix @ p
 
@@ -160,14 +172,16 @@ def local_rotations(plan: Plan, table: np.ndarray) -> np.ndarray:
     """Pose-bone quaternions ``(T, B, 4)`` from the world rotation table."""
     rest = plan.rest
     rot = rest.matrices[:, :3, :3]  # (B, 3, 3)
-    d_b = table[:, plan.bone_slot]
     par_slot = np.where(rest.parents >= 0, plan.bone_slot[np.maximum(rest.parents, 0)], 0)
-    d_p = table[:, par_slot]
-    m = np.einsum("bji,tbkj,tbkl,blm->tbim", rot, d_p, d_b, rot, optimize=True)
-    q = matrix_to_quat(m)
-    same = plan.bone_slot == par_slot
-    q[:, same] = (1.0, 0.0, 0.0, 0.0)
-    return continuous_quats(q)
+    moving = np.nonzero(plan.bone_slot != par_slot)[0]  # the others keep their rest pose
+    d_b = table[:, plan.bone_slot[moving]]
+    d_p = table[:, par_slot[moving]]
+    r = rot[moving]
+    m = np.swapaxes(r, -1, -2) @ (np.swapaxes(d_p, -1, -2) @ d_b) @ r
+    q = np.zeros((len(table), len(rest.names), 4))
+    q[..., 0] = 1.0
+    q[:, moving] = continuous_quats(matrix_to_quat(m))
+    return q
 
 
 def bone_heads(plan: Plan, table: np.ndarray, root_head: np.ndarray) -> np.ndarray:
@@ -182,7 +196,7 @@ def bone_heads(plan: Plan, table: np.ndarray, root_head: np.ndarray) -> np.ndarr
             heads[:, i] = rest.heads[i]
         else:
             v = rest.heads[i] - rest.heads[p]
-            heads[:, i] = heads[:, p] + np.einsum("tij,j->ti", table[:, plan.bone_slot[p]], v)
+            heads[:, i] = heads[:, p] + mv(table[:, plan.bone_slot[p]], v)
     return heads
 
 
@@ -192,7 +206,7 @@ def rig_points(plan: Plan, table: np.ndarray, heads: np.ndarray) -> np.ndarray:
     pts = np.full((len(table), len(NTU_JOINTS), 3), np.nan)
     for j, (b, f) in plan.point_src.items():
         v = f * (rest.tails[b] - rest.heads[b])
-        pts[:, J[j]] = heads[:, b] + np.einsum("tij,j->ti", table[:, plan.bone_slot[b]], v)
+        pts[:, J[j]] = heads[:, b] + mv(table[:, plan.bone_slot[b]], v)
     return pts
 
 
@@ -237,7 +251,7 @@ def retarget(
     if not root_motion:
         target[:, 2] = sb_rest[2]
     root_d = table[:, plan.bone_slot[plan.root]]
-    root_head = target + np.einsum("tij,j->ti", root_d, plan.rest.heads[plan.root] - sb_rest)
+    root_head = target + mv(root_d, plan.rest.heads[plan.root] - sb_rest)
 
     report = {"scale": s, "source_leg_length": src_leg, "target_leg_length": plan.leg_length}
     report["frames"] = len(x)

@@ -1,0 +1,134 @@
+"""Preset files: the shipped ones load and fit their rigs; bad ones fail with clear errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import rigs
+from rigs.synthetic import synthetic_motion
+
+SHIPPED = ["cmu_daz", "cmu_motionbuilder", "mixamo", "ntu25", "rigify", "rigify_metarig", "smpl",
+           "smplx", "ue5_manny"]  # fmt: skip
+
+
+def test_every_shipped_preset_is_listed():
+    assert rigs.builtin_presets() == sorted(SHIPPED)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_preset_fits_its_hierarchy(name):
+    preset = rigs.load_preset(name)
+    assert set(preset.roles) == set(rigs.ROLE_NAMES)
+    if name == "ntu25":
+        ref = rigs.reference_rig()
+        bones = dict(zip(ref.names, ref.parent_names))
+    else:
+        bones = preset.hierarchy
+    preset.validate(list(bones))
+    for chain in preset.roles.values():  # every chain runs parent first
+        for parent, child in zip(chain, chain[1:]):
+            p = bones[child]
+            while p is not None and p != parent:
+                p = bones[p]
+            assert p == parent, (name, chain)
+
+
+def test_ntu25_file_matches_the_model_skeleton():
+    skeletons = pytest.importorskip("model_runtime.skeletons")
+    assert rigs.NTU_JOINTS == skeletons.NTU25.joint_names
+    assert rigs.NTU_PARENTS == skeletons.NTU25.parents
+
+
+def test_save_and_load_round_trip(tmp_path):
+    preset = rigs.load_preset("mixamo")
+    path = preset.save(tmp_path / "my_rig.json")
+    again = rigs.load_preset(str(path))
+    assert again.roles == preset.roles and again.points == preset.points
+    assert again.root == preset.root and again.hierarchy == preset.hierarchy
+    assert [p.name for p in tmp_path.iterdir()] == ["my_rig.json"]  # no temporary left
+
+
+def test_auto_map_result_saves_and_retargets(tmp_path):
+    ref = rigs.reference_rig()
+    rest = ref.rest()
+    auto = rigs.auto_map(ref.names, ref.parents, rest)
+    loaded = rigs.load_preset(str(auto.save(tmp_path / "auto.json")))
+    x, _ = synthetic_motion(30)
+    a = rigs.retarget(x, rest, auto)
+    b = rigs.retarget(x, rest, loaded)
+    assert np.array_equal(a.rotations, b.rotations)
+
+
+def test_missing_and_duplicate_bones_are_listed_together():
+    rest = rigs.reference_rig().rest()
+    preset = rigs.load_preset("ntu25")
+    preset.roles["hand.L"] = ["Hand_L_typo"]
+    preset.roles["foot.R"] = ["Knee.R"]
+    preset.roles["shin.L"] = ["Shin.L", "Foot.L"]
+    preset.roles["foot.L"] = ["Foot.L"]
+    with pytest.raises(rigs.PresetError) as err:
+        rigs.retarget(synthetic_motion(5)[0], rest, preset)
+    msg = str(err.value)
+    assert "'ntu25'" in msg and "Hand_L_typo" in msg and "Knee.R" in msg
+    assert "Foot.L (shin.L, foot.L)" in msg
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "bad.json"
+    p.write_text(text)
+    return p
+
+
+def test_malformed_file_names_file_and_line(tmp_path):
+    p = _write(
+        tmp_path, '{\n  "format": "kinetic-gan-rig-preset",\n  "version": 1,\n  "roles": {,}\n}\n'
+    )
+    with pytest.raises(rigs.PresetError, match=r"bad\.json:4: not valid JSON"):
+        rigs.load_preset(str(p))
+
+
+def test_duplicate_role_is_an_error(tmp_path):
+    doc = '{\n "format": "kinetic-gan-rig-preset",\n "version": 1,\n "roles": {\n  "head": ["Head"],\n  "head": ["Neck"]\n }\n}\n'
+    with pytest.raises(rigs.PresetError, match=r"bad\.json:5: duplicate key 'head'"):
+        rigs.load_preset(str(_write(tmp_path, doc)))
+
+
+@pytest.mark.parametrize(
+    "change,match",
+    [
+        ({"format": "something"}, "field 'format'"),
+        ({"version": 2}, "field 'version'"),
+        ({"roles": {"tail": ["Bone"]}}, "unknown role 'tail'"),
+        ({"roles": {"head": []}}, r"roles\.head"),
+        ({"points": {"Nose": ["Head", 1.0]}}, "unknown NTU joint 'Nose'"),
+        ({"points": {"Head": ["Head"]}}, r"points\.Head"),
+        ({"colour": "red"}, "unknown field 'colour'"),
+        ({"root": 3}, "field 'root'"),
+    ],
+)
+def test_bad_fields_are_named(tmp_path, change, match):
+    doc = {
+        "format": "kinetic-gan-rig-preset",
+        "version": 1,
+        "name": "x",
+        "roles": {"head": ["Head"]},
+    }
+    doc.update(change)
+    with pytest.raises(rigs.PresetError, match=match):
+        rigs.load_preset(str(_write(tmp_path, json.dumps(doc, indent=1))))
+
+
+def test_unknown_preset_name():
+    with pytest.raises(rigs.PresetError, match="no preset 'nope'.*mixamo"):
+        rigs.load_preset("nope")
+
+
+def test_root_below_a_mapped_bone_is_refused():
+    rest = rigs.reference_rig().rest()
+    preset = rigs.load_preset("ntu25")
+    preset.root = "Chest"
+    with pytest.raises(rigs.PresetError, match="root bone 'Chest'.*'Spine'"):
+        rigs.retarget(synthetic_motion(5)[0], rest, preset)
