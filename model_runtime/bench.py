@@ -105,8 +105,9 @@ def main(argv=None) -> int:
         trunc = _best(lambda b=b: b.forward(z, [0], noise, psi=0.7), args.repeats)
         recompute = _best(lambda b=b: b.compute_w_mean(1000, seed=0), args.repeats)
         print(
-            f"truncation ({name}, batch 1): psi=0.7 costs {1e3 * (trunc - plain):+.3f} ms per call with the "
-            f"cached w_mean; recomputing w_mean per call (as the authors do) would add {recompute * 1e3:.1f} ms"
+            f"truncation ({name}, batch 1): {plain * 1e3:.3f} ms plain, {trunc * 1e3:.3f} ms with psi=0.7 "
+            f"and the cached w_mean; recomputing w_mean per call (as the authors do) would add "
+            f"{recompute * 1e3:.1f} ms"
         )
     return 0
 

@@ -90,16 +90,27 @@ class GeneratorBlock(nn.Module):
             self.register_buffer("up", torch.from_numpy(up.copy()), persistent=False)
 
     def forward(self, x: torch.Tensor, importance: torch.Tensor, noise: torch.Tensor):
-        """``(N, C_in, T_in, V_coarse or V) -> (N, C_out, T_out, V)``."""
+        """``(N, C_in, T_in, V_coarse or V) -> (N, C_out, T_out, V)``.
+
+        Same function as the authors' block (up-sample joints, repeat frames, then convolve), but
+        the bias-free 1x1 convolutions run before the joint up-sampling and frame repetition,
+        which commute with them; BatchNorm still sees the full-resolution tensor.
+        """
         s = self.spec
+        A = self.A * importance  # (K, V, V)
         if s.upsample:
-            x = x @ self.up  # (N, C, T, Vc) @ (Vc, V)
-        x = temporal_resize(x, s.t_out)
-        y = self.tcn(self.gcn(x, self.A * importance))
+            A = torch.einsum("cv,kvw->kcw", self.up, A)  # (K, Vc, V): up-sample, then mix
+        y = temporal_resize(self.gcn(x, A), s.t_out)
+        y = self.tcn(y)
         if s.residual == "conv":
-            y = y + self.residual(x)
+            conv, bn = self.residual[0], self.residual[1]
+            res = F.conv2d(x, conv.weight)  # bias after up-sampling, as in the original
+            if s.upsample:
+                res = res @ self.up
+            y = y + bn(temporal_resize(res, s.t_out) + conv.bias.view(1, -1, 1, 1))
         elif s.residual == "identity":
-            y = y + x
+            res = x @ self.up if s.upsample else x
+            y = y + temporal_resize(res, s.t_out)
         y = self.noise(y, noise)
         return torch.tanh(y) if s.activation == "tanh" else F.leaky_relu(y, LRELU)
 

@@ -38,28 +38,32 @@ def _bn_fold(params: dict, prefix: str):
     return s, b - m * s
 
 
-def _temporal_taps(c: np.ndarray, z0: np.ndarray, z2: np.ndarray, r: int) -> np.ndarray:
+def _temporal_taps(c: np.ndarray, z0: np.ndarray, z2: np.ndarray, r: int, axis: int) -> np.ndarray:
     """Kernel-3 temporal conv of an input repeated ``r`` times along T, evaluated at T_in.
 
-    ``c``, ``z0``, ``z2`` ``(W, N, T_in, Co)``: centre tap (+ bias, residual), taps of the previous
-    and the next frame. Frame ``r s + q`` of the output sees ``z0[s-1]`` when ``q = 0`` and
-    ``z2[s+1]`` when ``q = r - 1``, otherwise ``z0[s]`` / ``z2[s]``; zero padding at the ends.
+    ``c``, ``z0``, ``z2``: centre tap (+ bias, residual), taps of the previous and the next frame,
+    with time on ``axis`` (2 for ``(W, N, T_in, Co)``, 3 for ``(W, N, Co, T_in)``). Frame
+    ``r s + q`` of the output sees ``z0[s-1]`` when ``q = 0`` and ``z2[s+1]`` when ``q = r - 1``,
+    otherwise ``z0[s]`` / ``z2[s]``; zero padding at both ends.
     """
+    head = (slice(None),) * axis
+    lo, hi = head + (slice(1, None),), head + (slice(None, -1),)
     if r == 1:
         out = c
-        out[:, :, 1:] += z0[:, :, :-1]
-        out[:, :, :-1] += z2[:, :, 1:]
+        out[lo] += z0[hi]
+        out[hi] += z2[lo]
         return out
-    v, n, t_in, co = c.shape
     first = c + z2
-    first[:, :, 1:] += z0[:, :, :-1]
+    first[lo] += z0[hi]
     last = c + z0
-    last[:, :, :-1] += z2[:, :, 1:]
-    out = np.empty((v, n, t_in, r, co), np.float32)
-    out[:, :, :, 1:-1] = (c + z0 + z2)[:, :, :, None]
-    out[:, :, :, 0] = first
-    out[:, :, :, -1] = last
-    return out.reshape(v, n, t_in * r, co)
+    last[hi] += z2[lo]
+    shape = c.shape[: axis + 1] + (r,) + c.shape[axis + 1 :]
+    out = np.empty(shape, np.float32)  # the r copies of each input frame on axis + 1
+    if r > 2:
+        out[head + (slice(None), slice(1, -1))] = np.expand_dims(c + z0 + z2, axis + 1)
+    out[head + (slice(None), 0)] = first
+    out[head + (slice(None), -1)] = last
+    return out.reshape(c.shape[:axis] + (c.shape[axis] * r,) + c.shape[axis + 1 :])
 
 
 class _Block:
@@ -117,9 +121,11 @@ class _Block:
         self.w_tcn_mid = np.ascontiguousarray(wt[:, :, 1].T, dtype=F32)
         self.bias = (bt + br).astype(F32)
         self.noise_w = params[f"{p}.noise.weight"].reshape(-1).astype(F32)
+        self.time_last = spec.activation == "tanh" and spec.t_out > 1  # the last block
 
     def __call__(self, x: np.ndarray, noise: np.ndarray) -> np.ndarray:
-        """``x (V_in, N, T_in, Ci) -> (V, N, T_out, Co)``; ``noise (N, 1, T_out, V)``."""
+        """``x (V_in, N, T_in, Ci) -> (V, N, T_out, Co)`` (``(V, N, Co, T_out)`` if ``time_last``);
+        ``noise (N, 1, T_out, V)``."""
         s = self.spec
         v_in, n, t_in, ci = x.shape
         co = s.c_out
@@ -140,17 +146,34 @@ class _Block:
             out += self.bias
             if res is not None:
                 out += res
+        elif self.time_last:  # small Co: put time innermost so the frame shuffles run long
+            z = (y.reshape(-1, co) @ self.w_tcn).reshape(-1, n, t_in, 3, co)
+            z = np.ascontiguousarray(z.transpose(3, 0, 1, 4, 2))  # (3, W, N, Co, T_in)
+            c = z[1]
+            c += self.bias[:, None]
+            if res is not None:
+                c += res.transpose(0, 1, 3, 2)
+            out = _temporal_taps(c, z[0], z[2], r, axis=3)  # (W, N, Co, T)
+            out += self.noise_w[:, None] * noise.transpose(3, 0, 1, 2)  # (V, N, 1, T)
+            return self._activate(out)
         else:
             z = (y.reshape(-1, co) @ self.w_tcn).reshape(-1, n, t_in, 3, co)
-            z0, z2 = z[:, :, :, 0], z[:, :, :, 2]
             c = z[:, :, :, 1] + self.bias
             if res is not None:
                 c += res
-            out = _temporal_taps(c, z0, z2, r)
+            out = _temporal_taps(c, z[:, :, :, 0], z[:, :, :, 2], r, axis=2)
         out += self.noise_w * noise.transpose(3, 0, 2, 1)  # (V, N, T, 1)
-        if s.activation == "tanh":
+        return self._activate(out)
+
+    def _activate(self, out: np.ndarray) -> np.ndarray:
+        if self.spec.activation == "tanh":
             return np.tanh(out, out=out)
         return np.maximum(out, LRELU * out, out=out)
+
+
+def _to_nctv(x: np.ndarray, time_last: bool) -> np.ndarray:
+    """``(V, N, T, C)`` or ``(V, N, C, T)`` -> ``(N, C, T, V)``."""
+    return np.ascontiguousarray(x.transpose(1, 2, 3, 0) if time_last else x.transpose(1, 3, 2, 0))
 
 
 class NumpyGenerator:
@@ -170,6 +193,7 @@ class NumpyGenerator:
         ]
         self.blocks = [_Block(s, params, graph) for s in self.specs]
         self.w_mean = None if w_mean is None else np.asarray(w_mean, F32).reshape(1, -1)
+        self.chunk = 32  # samples per pass through the blocks
 
     def noise_shapes(self) -> list[tuple[int, int]]:
         return [(s.t_out, s.num_joints) for s in self.specs]
@@ -219,14 +243,31 @@ class NumpyGenerator:
             if nz.shape != want:
                 raise ValueError(f"noise[{i}]: expected shape {want}, got {nz.shape}")
             x = block(x, nz)
+            if block.time_last and i + 1 < len(self.blocks):
+                x = np.ascontiguousarray(x.transpose(0, 1, 3, 2))
             if return_blocks:
-                outs.append(np.ascontiguousarray(x.transpose(1, 3, 2, 0)))
-        out = np.ascontiguousarray(x.transpose(1, 3, 2, 0))  # (N, C, T, V)
+                outs.append(_to_nctv(x, block.time_last and i + 1 == len(self.blocks)))
+        out = _to_nctv(x, self.blocks[-1].time_last)
         return (out, outs) if return_blocks else out
 
     def forward(self, z, labels, noise=None, psi: float = 1.0, w_mean=None, return_blocks=False):
-        """Generate ``(N, C, T, V)`` float32 (see ``networks_torch.Generator.forward``)."""
+        """Generate ``(N, C, T, V)`` float32 (see ``networks_torch.Generator.forward``).
+
+        Large batches run through the blocks in chunks of ``chunk`` samples (samples are
+        independent; smaller working sets stay in cache).
+        """
         w = self.truncate(self.mapping(z, labels), psi, w_mean)
-        return self.synthesis(w, noise, return_blocks)
+        n = w.shape[0]
+        if return_blocks or n <= self.chunk:
+            return self.synthesis(w, noise, return_blocks)
+        if noise is None:
+            _, noise = draw_inputs(n, 0, self.noise_shapes(), draw_z=False)
+        if len(noise) != len(self.blocks):
+            raise ValueError(f"noise: expected {len(self.blocks)} arrays, got {len(noise)}")
+        parts = [
+            self.synthesis(w[i : i + self.chunk], [nz[i : i + self.chunk] for nz in noise])
+            for i in range(0, n, self.chunk)
+        ]
+        return np.concatenate(parts, axis=0)
 
     __call__ = forward

@@ -59,39 +59,41 @@ def _t(a: np.ndarray | None):
     return None if a is None else torch.from_numpy(np.ascontiguousarray(a))
 
 
-def _temporal_taps(c, z0, z2, r: int) -> torch.Tensor:
-    """Torch twin of ``numpy_backend._temporal_taps``: ``(W, N, T_in, Co) -> (W, N, r T_in, Co)``."""
+def _temporal_taps(c, z0, z2, r: int, axis: int) -> torch.Tensor:
+    """Torch twin of ``numpy_backend._temporal_taps`` (time on ``axis``)."""
+    head = (slice(None),) * axis
+    lo, hi = head + (slice(1, None),), head + (slice(None, -1),)
     if r == 1:
         out = c
-        out[:, :, 1:] += z0[:, :, :-1]
-        out[:, :, :-1] += z2[:, :, 1:]
+        out[lo] += z0[hi]
+        out[hi] += z2[lo]
         return out
-    v, n, t_in, co = c.shape
     first = c + z2
-    first[:, :, 1:] += z0[:, :, :-1]
+    first[lo] += z0[hi]
     last = c + z0
-    last[:, :, :-1] += z2[:, :, 1:]
-    out = torch.empty((v, n, t_in, r, co))
-    out[:, :, :, 1:-1] = (c + z0 + z2).unsqueeze(3)
-    out[:, :, :, 0] = first
-    out[:, :, :, -1] = last
-    return out.view(v, n, t_in * r, co)
+    last[hi] += z2[lo]
+    shape = c.shape[: axis + 1] + (r,) + c.shape[axis + 1 :]
+    out = torch.empty(shape)
+    if r > 2:
+        out[head + (slice(None), slice(1, -1))] = (c + z0 + z2).unsqueeze(axis + 1)
+    out[head + (slice(None), 0)] = first
+    out[head + (slice(None), -1)] = last
+    return out.view(c.shape[:axis] + (c.shape[axis] * r,) + c.shape[axis + 1 :])
 
 
 class _TorchBlock:
+    """Torch twin of ``numpy_backend._Block`` (same precomputed arrays)."""
+
     def __init__(self, nb):
-        self.spec, self.folded, self.has_res, self.n_first = (
-            nb.spec,
-            nb.folded,
-            nb.has_res,
-            nb.n_first,
-        )
+        self.spec, self.folded, self.has_res = nb.spec, nb.folded, nb.has_res
+        self.n_first, self.time_last = nb.n_first, nb.time_last
         self.w_first, self.mix_t = _t(nb.w_first), _t(nb.mix_t)
         self.w_tcn, self.w_tcn_mid = _t(nb.w_tcn), _t(nb.w_tcn_mid)
         self.bias, self.noise_w = _t(nb.bias), _t(nb.noise_w)
 
     def __call__(self, x: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
-        """``x (V_in, N, T_in, Ci) -> (V, N, T_out, Co)``; ``noise (N, 1, T_out, V)``."""
+        """``x (V_in, N, T_in, Ci) -> (V, N, T_out, Co)`` (``(V, N, Co, T_out)`` if
+        ``time_last``); ``noise (N, 1, T_out, V)``."""
         s = self.spec
         v_in, n, t_in, ci = x.shape
         co = s.c_out
@@ -110,17 +112,33 @@ class _TorchBlock:
             out = (y.reshape(-1, co) @ self.w_tcn_mid).view(-1, n, 1, co) + self.bias
             if res is not None:
                 out += res
+        elif self.time_last:
+            z = (y.reshape(-1, co) @ self.w_tcn).view(-1, n, t_in, 3, co)
+            z = z.permute(3, 0, 1, 4, 2).contiguous()  # (3, W, N, Co, T_in)
+            c = z[1]
+            c += self.bias[:, None]
+            if res is not None:
+                c += res.transpose(2, 3)
+            out = _temporal_taps(c, z[0], z[2], r, axis=3)
+            out += self.noise_w[:, None] * noise.permute(3, 0, 1, 2)
+            return self._activate(out)
         else:
             z = (y.reshape(-1, co) @ self.w_tcn).view(-1, n, t_in, 3, co)
-            z0, z2 = z[:, :, :, 0], z[:, :, :, 2]
             c = z[:, :, :, 1] + self.bias
             if res is not None:
                 c += res
-            out = _temporal_taps(c, z0, z2, r)
+            out = _temporal_taps(c, z[:, :, :, 0], z[:, :, :, 2], r, axis=2)
         out += self.noise_w * noise.permute(3, 0, 2, 1)
-        if s.activation == "tanh":
+        return self._activate(out)
+
+    def _activate(self, out: torch.Tensor) -> torch.Tensor:
+        if self.spec.activation == "tanh":
             return out.tanh_()
         return torch.maximum(out, out * LRELU)
+
+
+def _to_nctv(x: torch.Tensor, time_last: bool) -> np.ndarray:
+    return (x.permute(1, 2, 3, 0) if time_last else x.permute(1, 3, 2, 0)).contiguous().numpy()
 
 
 class TorchGenerator:
@@ -133,6 +151,7 @@ class TorchGenerator:
         self.mlp = [(_t(w), _t(b)) for w, b in ref.mlp]
         self.blocks = [_TorchBlock(b) for b in ref.blocks]
         self.w_mean = ref.w_mean
+        self.chunk = 32  # samples per pass through the blocks
 
     def noise_shapes(self) -> list[tuple[int, int]]:
         return [(s.t_out, s.num_joints) for s in self.specs]
@@ -177,21 +196,31 @@ class TorchGenerator:
             noise = [torch.randn(n, 1, t, v) for t, v in self.noise_shapes()]
         if len(noise) != len(self.blocks):
             raise ValueError(f"noise: expected {len(self.blocks)} arrays, got {len(noise)}")
-        x = w.reshape(1, n, 1, -1)
-        outs = []
+        noise = [torch.as_tensor(np.asarray(nz, np.float32)) if not isinstance(nz, torch.Tensor) else nz
+                 for nz in noise]  # fmt: skip
         for i, (block, nz) in enumerate(zip(self.blocks, noise)):
-            nz = (
-                torch.as_tensor(np.asarray(nz, np.float32))
-                if not isinstance(nz, torch.Tensor)
-                else nz
-            )
             want = (n, 1, block.spec.t_out, block.spec.num_joints)
             if tuple(nz.shape) != want:
                 raise ValueError(f"noise[{i}]: expected shape {want}, got {tuple(nz.shape)}")
+        if return_blocks or n <= self.chunk:
+            return self._synthesis(w, noise, return_blocks)
+        parts = [
+            self._synthesis(w[i : i + self.chunk], [nz[i : i + self.chunk] for nz in noise])
+            for i in range(0, n, self.chunk)
+        ]
+        return np.concatenate(parts, axis=0)
+
+    def _synthesis(self, w: torch.Tensor, noise: list, return_blocks: bool = False):
+        x = w.reshape(1, w.shape[0], 1, -1)  # (V, N, T, C)
+        outs = []
+        last = len(self.blocks) - 1
+        for i, (block, nz) in enumerate(zip(self.blocks, noise)):
             x = block(x, nz)
+            if block.time_last and i < last:
+                x = x.transpose(2, 3).contiguous()
             if return_blocks:
-                outs.append(x.permute(1, 3, 2, 0).contiguous().numpy())
-        out = x.permute(1, 3, 2, 0).contiguous().numpy()
+                outs.append(_to_nctv(x, block.time_last and i == last))
+        out = _to_nctv(x, self.blocks[-1].time_last)
         return (out, outs) if return_blocks else out
 
     __call__ = forward
