@@ -1,0 +1,214 @@
+"""Batch rendering on Ray, on a real local Ray cluster (2 CPUs, loopback only): the same data set
+as the local renderer, a worker killed mid-clip, a driver killed and run again. The spec is the
+batch tests' minimal one (2 classes × 1 clip × 2 cameras × 8 frames at 64×48, Workbench) with a
+small random-weight model."""
+
+import importlib.util
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+if importlib.util.find_spec("ray") is None:
+    pytest.skip(
+        "ray is not installed (the Blender 4.5 environment has it)", allow_module_level=True
+    )
+bpy = pytest.importorskip("bpy")
+
+from kinetic_gan_addon.batch import files, ray_engine  # noqa: E402
+from kinetic_gan_addon.compat import render as compat_render  # noqa: E402
+from kinetic_gan_addon.deps import submodule  # noqa: E402
+
+pytestmark = [pytest.mark.bpy, pytest.mark.slow]
+REPO = Path(__file__).resolve().parents[1]
+SPEC = """\
+[model]
+path = "{model}"
+
+[motion]
+classes = ["walk", "jump"]
+clips_per_class = 1
+frames = 8
+seed = 7
+
+[render]
+engine = "BLENDER_WORKBENCH"
+resolution = [64, 48]
+
+[[cameras]]
+azimuth = 0
+
+[[cameras]]
+azimuth = 45
+"""
+
+
+def _random_model(path: Path) -> Path:
+    """A small generator with random weights whose classes include walk and jump."""
+    checkpoint = submodule("model_runtime.checkpoint")
+    config_mod = submodule("model_runtime.config")
+    arch = submodule("model_runtime.architecture")
+    cfg = config_mod.GeneratorConfig(
+        n_classes=3,
+        latent_dim=16,
+        t_size=32,
+        mlp_dim=2,
+        widths=(16, 16, 8, 8, 8),
+        class_names=["walk", "jump", "run"],
+        norm_min=[-0.6, -0.6, 0.0],
+        norm_max=[0.6, 0.6, 1.7],
+    )
+    rng = np.random.default_rng(0)
+    params = {}
+    for key, shape in arch.generator_param_shapes(cfg).items():
+        if key.endswith("num_batches_tracked"):
+            params[key] = np.zeros(shape, np.int64)
+        elif key.endswith("running_var") or key.endswith(".weight") and len(shape) == 1:
+            params[key] = np.ones(shape, np.float32)
+        elif key.startswith("edge_importance"):
+            params[key] = np.ones(shape, np.float32)
+        else:
+            params[key] = (rng.standard_normal(shape) * 0.3).astype(np.float32)
+    return checkpoint.save_checkpoint(path, params, cfg)
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A Ray head on this machine (2 CPUs, every server on 127.0.0.1), shut down afterwards;
+    the test process is connected to it as a driver."""
+    root = tmp_path_factory.mktemp("ray")
+    spec = root / "spec.toml"
+    spec.write_text(SPEC.format(model=_random_model(root / "tiny.safetensors")), encoding="utf-8")
+    with pytest.MonkeyPatch.context() as mp:
+        # Read by Ray when first imported; inherited by the Ray processes and the drivers below.
+        for key, value in ray_engine.PRIVATE_CLUSTER_ENV.items():
+            mp.setenv(key, value)
+        mp.setenv(compat_render.GL_ENV, "1" if compat_render.gl_available() else "0")
+        import ray
+
+        info = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        try:
+            assert {n["NodeManagerAddress"] for n in ray.nodes()} == {"127.0.0.1"}
+            yield {"root": root, "spec": spec, "address": info.address_info["gcs_address"]}
+        finally:
+            ray.shutdown()
+
+
+def _cli(cluster, module, out, *extra):
+    return [sys.executable, "-m", module, "render", str(cluster["spec"]), "--out", str(out), *extra]
+
+
+def _run(cmd):
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc
+
+
+@pytest.fixture(scope="module")
+def reference(cluster):
+    """The data set of the local renderer."""
+    out = cluster["root"] / "local"
+    _run(_cli(cluster, "kinetic_gan_addon.batch", out))
+    return out
+
+
+def _tree(out: Path) -> dict[str, bytes]:
+    return {
+        p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()
+    }
+
+
+def _labels(out: Path) -> dict[str, bytes]:
+    return {k: v for k, v in _tree(out).items() if not k.endswith(".mp4")}
+
+
+def _partials(out: Path) -> list[Path]:
+    return [p for p in out.rglob("*") if p.name.endswith(files.PARTIAL)]
+
+
+def _rows(out: Path) -> list[str]:
+    return [json.loads(x)["clip"] for x in (out / "manifest.jsonl").read_text().splitlines()]
+
+
+def _same_data_set(out: Path, ref: Path) -> None:
+    assert (out / "manifest.jsonl").read_bytes() == (ref / "manifest.jsonl").read_bytes()
+    assert _labels(out) == _labels(ref)
+    assert _tree(out) == _tree(ref)  # the videos too
+    assert _partials(out) == []
+
+
+def test_ray_renders_the_local_data_set(cluster, reference, tmp_path):
+    log = io.StringIO()
+    summary = ray_engine.render(cluster["spec"], tmp_path / "out", workers=2, stream=log)
+    assert summary["complete"] and summary["clips_rendered"] == 2 and summary["clips_skipped"] == 0
+    assert summary["engine"] == "BLENDER_WORKBENCH" and summary["retried_attempts"] == 0
+    assert sum(w["clips"] for w in summary["workers"]) == 2
+    assert all(w["clips_per_hour"] > 0 for w in summary["workers"])
+    assert "data set complete" in log.getvalue() and "clips/h" in log.getvalue()
+    _same_data_set(tmp_path / "out", reference)
+
+
+def _kill_first_worker(out: Path, killed: list, stop: threading.Event):
+    """Wait for a clip's staging folder ``.<clip>.<pid>.partial`` and SIGKILL its Ray worker."""
+    clips = out / "clips"
+    while not stop.is_set():
+        for p in clips.glob(f".*{files.PARTIAL}") if clips.is_dir() else []:
+            pid = int(p.name[: -len(files.PARTIAL)].rsplit(".", 1)[1])
+            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+            assert cmdline.startswith(b"ray::"), cmdline  # a worker of the test cluster
+            os.kill(pid, signal.SIGKILL)
+            killed.append((p.name, pid))
+            return
+        time.sleep(0.005)
+
+
+def test_killed_worker_is_retried(cluster, reference, tmp_path):
+    out = tmp_path / "out"
+    killed, stop = [], threading.Event()
+    watcher = threading.Thread(target=_kill_first_worker, args=(out, killed, stop))
+    watcher.start()
+    try:
+        summary = ray_engine.render(cluster["spec"], out, workers=2, stream=io.StringIO())
+    finally:
+        stop.set()
+        watcher.join()
+    assert len(killed) == 1, "no worker was killed mid-clip"
+    assert summary["complete"] and summary["clips_rendered"] == 2
+    assert summary["retried_attempts"] == 1  # the dead attempt's staging folder was removed
+    assert _rows(out) == ["S001P001R001A001", "S001P001R001A002"]  # one row per clip
+    _same_data_set(out, reference)
+
+
+def _wait_rows(out: Path, n: int, proc, timeout=120.0):
+    start = time.monotonic()
+    m = out / "manifest.jsonl"
+    while time.monotonic() - start < timeout:
+        if m.is_file() and m.read_text().count("\n") >= n:
+            return
+        assert proc.poll() is None, proc.communicate()[1][-3000:]
+        time.sleep(0.005)
+    raise AssertionError("no manifest row in time")
+
+
+def test_killed_driver_resumes_with_the_remaining_clips(cluster, reference, tmp_path):
+    out = tmp_path / "out"
+    cmd = _cli(cluster, "kinetic_gan_addon.batch.ray_cli", out, "--address", cluster["address"])
+    first = subprocess.Popen(
+        [*cmd, "--workers", "1"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    _wait_rows(out, 1, first)
+    first.send_signal(signal.SIGKILL)
+    first.communicate()
+    assert _rows(out) == ["S001P001R001A001"]  # one clip at a time: the second was in flight
+    second = _run(cmd)
+    assert "1 clip(s) already finished, skipped" in second.stderr
+    assert "1 clip(s) rendered" in second.stderr and "data set complete" in second.stderr
+    _same_data_set(out, reference)

@@ -1,0 +1,40 @@
+"""Ray stays an optional extra: nothing imports it unless the Ray engine runs (no Ray needed)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _imported(code: str) -> set[str]:
+    """Top-level modules imported by ``python -c code`` (from ``-X importtime``)."""
+    proc = subprocess.run(
+        [sys.executable, "-X", "importtime", "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    names = set()
+    for line in proc.stderr.splitlines():
+        if line.startswith("import time:") and "|" in line:
+            names.add(line.rsplit("|", 1)[1].strip().split(".")[0])
+    return names
+
+
+def test_ray_modules_import_without_ray():
+    names = _imported(
+        "from kinetic_gan_addon.batch import cli, driver, ray_bench, ray_cli, ray_engine"
+    )
+    assert "kinetic_gan_addon" in names and "numpy" in names  # the probe sees imports
+    assert "ray" not in names
+
+
+def test_batch_help_does_not_import_ray():
+    names = _imported(
+        "from kinetic_gan_addon.batch import cli\n"
+        "try:\n    cli.main(['render', '--help'])\nexcept SystemExit:\n    pass"
+    )
+    assert "ray" not in names
