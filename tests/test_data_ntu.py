@@ -200,3 +200,59 @@ def test_authors_data_checks(tmp_path):
     with pytest.raises(AuthorsFormatError, match="1 labels for 3 samples"):
         an.load_authors(tmp_path / "d.npy", tmp_path / "l2.pkl")
     assert issubclass(AuthorsFormatError, DataFormatError)
+
+
+def test_mirror_table_swaps_left_and_right_joints():
+    from model_runtime.data.ntu25 import JOINTS, LEFT, MIRROR, RIGHT
+
+    assert len(LEFT) == len(RIGHT) == 10
+    for i, j in enumerate(MIRROR):
+        assert MIRROR[j] == i
+        assert JOINTS[j] == JOINTS[i].replace("Left", "#").replace("Right", "Left").replace(
+            "#", "Right"
+        )
+
+
+@pytest.fixture(scope="module")
+def ntu_like(shared_dir, tmp_path_factory):
+    """Real CMU motion written as NTU files: camera 1.2 m above the floor, looking along +Y."""
+    from model_runtime.data.cmu import clip_to_ntu25
+
+    walk = clip_to_ntu25(shared_dir / "data/cmu_daz_bvh/bvh/07/07_01.bvh.xz", 120.0)
+    kick = clip_to_ntu25(shared_dir / "data/cmu_daz_bvh/bvh/10/10_01.bvh.xz", 120.0)
+    root = tmp_path_factory.mktemp("ntu")
+    samples = []
+    for a, clip in ((1, walk), (2, kick)):
+        for p in range(3):
+            w = clip[p * 10 : p * 10 + 40].copy()
+            w[..., 2] -= 1.2
+            cam = ns.world_to_camera(w)
+            name = f"S001C001P{p + 1:03d}R001A{a:03d}"
+            ns.write_skeleton(root / f"{name}.skeleton", [[ns.body_from_xyz(f, 7)] for f in cam])
+            samples.append((name, a - 1, cam))
+    data = np.zeros((len(samples), 3, 60, 25, 2))  # zero-padded to 60 frames, as the authors do
+    for k, (_, _, cam) in enumerate(samples):
+        data[k, :, : len(cam), :, 0] = cam.transpose(2, 0, 1)
+    names = [s[0] + ".skeleton" for s in samples]
+    an.save_authors(root / "d.npy", root / "l.pkl", data, names, [s[1] for s in samples])
+    return root, samples
+
+
+def test_ntu_folder_and_authors_arrays_become_the_same_dataset(ntu_like, tmp_path, capsys):
+    from model_runtime.data.__main__ import main
+    from model_runtime.data.dataset import to_metres
+
+    root, samples = ntu_like
+    opts = ["--T", "32", "--stride", "4", "--min-clips", "1", "--no-progress"]
+    assert main(["from-ntu", "--source", str(root), "--out", str(tmp_path / "a.npz"), *opts]) == 0
+    assert main(["from-authors", "--data", str(root / "d.npy"), "--labels", str(root / "l.pkl"),
+                 "--out", str(tmp_path / "b.npz"), *opts]) == 0  # fmt: skip
+    assert "A001" in capsys.readouterr().out
+    a, b = np.load(tmp_path / "a.npz"), np.load(tmp_path / "b.npz")
+    assert list(a["class_names"]) == ["A001", "A002"]
+    assert len(a["y"]) == 6 * 3  # 40 frames, T = 32, stride 4
+    for key in ("x", "y", "clip", "split", "start"):
+        np.testing.assert_array_equal(a[key], b[key])
+    m = to_metres(a["x"], a["norm_min"], a["norm_max"]).transpose(0, 2, 3, 1)  # (N, T, V, 3)
+    assert np.abs(m[:, 0, 0, :2]).max() < 1e-5  # SpineBase of frame 0 at x = y = 0
+    assert m[..., 2].min() > -0.05 and np.median(m[:, :, 3, 2]) > 1.3  # upright, on the floor

@@ -1,7 +1,9 @@
 """Command line: ``python -m model_runtime.data {prepare,preview} ...``.
 
-prepare  labelled BVH folders -> the windowed NTU-25 training set (.npz, keys in dataset.py)
-preview  a contact sheet (.png) of stick figures, a few windows per class
+prepare       labelled BVH folders -> the windowed NTU-25 training set (.npz, keys in dataset.py)
+from-authors  the same .npz from the authors' (N, C, T, V, M) .npy and label .pkl
+from-ntu      the same .npz from a folder of NTU RGB+D .skeleton files
+preview       a contact sheet (.png) of stick figures, a few windows per class
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from . import dataset
 from .errors import DataFormatError
 from .labels import read_sources
 from .npzio import save_npz
+from .resample import resample
 
 
 def _partners(text: str) -> tuple[int, ...]:
@@ -25,16 +28,8 @@ def _partners(text: str) -> tuple[int, ...]:
         raise argparse.ArgumentTypeError(f"expected subjects like 60,61, got {text!r}") from None
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m model_runtime.data", description=__doc__.split("\n")[0]
-    )
-    sub = p.add_subparsers(dest="command", required=True)
+def _window_options(pr: argparse.ArgumentParser) -> None:
     d = dataset.Options()
-    pr = sub.add_parser("prepare", help="build the training set from labelled BVH folders")
-    pr.add_argument(
-        "--source", action="append", required=True, help="folder with labels.csv (repeatable)"
-    )
     pr.add_argument("--out", required=True, help="output .npz")
     pr.add_argument("--T", type=int, default=d.T, help=f"window length in frames (default {d.T})")
     pr.add_argument(
@@ -74,13 +69,32 @@ def _parser() -> argparse.ArgumentParser:
         default=d.short,
         help="clips shorter than T: drop (default) or hold the last frame",
     )
+    pr.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m model_runtime.data", description=__doc__.split("\n")[0]
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    pr = sub.add_parser("prepare", help="build the training set from labelled BVH folders")
+    pr.add_argument(
+        "--source", action="append", required=True, help="folder with labels.csv (repeatable)"
+    )
     pr.add_argument(
         "--partners",
         type=_partners,
         action="append",
         help="subjects whose takes with the same number stay on one side (default 60,61; repeatable)",
     )
-    pr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _window_options(pr)
+    fa = sub.add_parser("from-authors", help="the same .npz from the authors' data.npy + label.pkl")
+    fa.add_argument("--data", required=True, help="(N, C, T, V, M) .npy")
+    fa.add_argument("--labels", required=True, help="label .pkl (sample names, labels)")
+    _window_options(fa)
+    fn = sub.add_parser("from-ntu", help="the same .npz from a folder of NTU RGB+D .skeleton files")
+    fn.add_argument("--source", required=True, help="folder of SsssCcccPpppRrrrAaaa.skeleton files")
+    _window_options(fn)
     pv = sub.add_parser("preview", help="contact sheet of stick figures")
     pv.add_argument("dataset", help="an .npz written by prepare")
     pv.add_argument("--out", required=True, help="output .png")
@@ -89,9 +103,8 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def prepare(args) -> int:
-    t0 = time.perf_counter()
-    opts = dataset.Options(
+def _options(args, partners) -> dataset.Options:
+    return dataset.Options(
         T=args.T,
         stride=args.stride,
         fps=args.fps,
@@ -102,10 +115,11 @@ def prepare(args) -> int:
         yaw=args.yaw,
         mirror=args.mirror,
         short=args.short,
-        partners=tuple(args.partners) if args.partners else dataset.DEFAULT_PARTNERS,
+        partners=partners,
     )
-    clips = read_sources(args.source)
-    data = dataset.build(clips, opts, progress=not args.no_progress)
+
+
+def _write(args, data, opts, t0) -> int:
     save_npz(args.out, data)
     print(f"{'class':<24}{'clips':>6}{'train':>8}{'test':>7}")
     for name, n_clips, n_train, n_test in dataset.class_table(data):
@@ -116,6 +130,28 @@ def prepare(args) -> int:
         f"{time.perf_counter() - t0:.1f} s"
     )
     return 0
+
+
+def prepare(args) -> int:
+    t0 = time.perf_counter()
+    opts = _options(args, tuple(args.partners) if args.partners else dataset.DEFAULT_PARTNERS)
+    clips = read_sources(args.source)
+    data = dataset.build(clips, opts, progress=not args.no_progress)
+    return _write(args, data, opts, t0)
+
+
+def convert(args) -> int:
+    from . import external
+
+    t0 = time.perf_counter()
+    if args.command == "from-authors":
+        clips, joints = external.from_authors(args.data, args.labels)
+    else:
+        clips, joints = external.from_skeleton_folder(args.source)
+    if args.fps != external.NTU_FPS:
+        joints = {k: resample(v, external.NTU_FPS, args.fps) for k, v in joints.items()}
+    opts = _options(args, ())
+    return _write(args, dataset.build(clips, opts, joints=joints), opts, t0)
 
 
 def preview(args) -> int:
@@ -131,7 +167,13 @@ def preview(args) -> int:
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"prepare": prepare, "preview": preview}[args.command](args)
+        commands = {
+            "prepare": prepare,
+            "preview": preview,
+            "from-authors": convert,
+            "from-ntu": convert,
+        }
+        return commands[args.command](args)
     except (DataFormatError, OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
