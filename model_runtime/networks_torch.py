@@ -23,6 +23,7 @@ from .graph import Graph
 from .sampling import w_mean_inputs
 
 LRELU = 0.2
+SMALL_PLANE = 20  # T * V up to which a 1x1 convolution runs as a matmul
 
 
 def _as_tensor(x, dtype=None, device=None) -> torch.Tensor:
@@ -41,6 +42,35 @@ def temporal_resize(x: torch.Tensor, t_out: int) -> torch.Tensor:
     return x.index_select(2, idx)
 
 
+def conv1x1(
+    x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None = None
+) -> torch.Tensor:
+    """1x1 convolution ``(N, C_in, T, V) -> (N, C_out, T, V)``; a matmul for small frame x joint
+    planes, where it is faster than the convolution kernels on CPU (several times for 1 x 1)."""
+    n, c, t, v = x.shape
+    w2 = weight.view(weight.shape[0], -1)
+    if t * v == 1:
+        return F.linear(x.view(n, c), w2, bias).view(n, -1, 1, 1)
+    if t * v <= SMALL_PLANE:
+        out = torch.matmul(w2, x.reshape(n, c, t * v)).view(n, -1, t, v)
+        return out if bias is None else out + bias.view(1, -1, 1, 1)
+    return F.conv2d(x, weight, bias)
+
+
+def temporal_conv(tcn: nn.Sequential, y: torch.Tensor) -> torch.Tensor:
+    """``tcn`` (kernel-3 conv, zero padding 1, optional BatchNorm); with one frame only the
+    centre tap sees data, which is a matmul."""
+    conv = tcn[0]
+    if y.shape[2] == 1:
+        n, c, _, v = y.shape
+        flat = y.permute(0, 3, 1, 2).reshape(n * v, c)
+        out = F.linear(flat, conv.weight[:, :, 1, 0], conv.bias)
+        out = out.view(n, v, -1, 1).permute(0, 2, 3, 1)
+    else:
+        out = conv(y)
+    return tcn[1](out) if len(tcn) > 1 else out
+
+
 class GraphConv(nn.Module):
     """1x1 conv to ``K * C_out`` channels, then mixing over joints with ``A (K, V, W)``.
 
@@ -54,7 +84,7 @@ class GraphConv(nn.Module):
 
     def forward(self, x: torch.Tensor, A: torch.Tensor) -> torch.Tensor:
         n, _, t, v = x.shape
-        h = self.conv(x).view(n, K, self.c_out, t, v)
+        h = conv1x1(x, self.conv.weight).view(n, K, self.c_out, t, v)
         return torch.einsum("nkctv,kvw->nctw", h, A)
 
 
@@ -101,10 +131,10 @@ class GeneratorBlock(nn.Module):
         if s.upsample:
             A = torch.einsum("cv,kvw->kcw", self.up, A)  # (K, Vc, V): up-sample, then mix
         y = temporal_resize(self.gcn(x, A), s.t_out)
-        y = self.tcn(y)
+        y = temporal_conv(self.tcn, y)
         if s.residual == "conv":
             conv, bn = self.residual[0], self.residual[1]
-            res = F.conv2d(x, conv.weight)  # bias after up-sampling, as in the original
+            res = conv1x1(x, conv.weight)  # bias after up-sampling, as in the original
             if s.upsample:
                 res = res @ self.up
             y = y + bn(temporal_resize(res, s.t_out) + conv.bias.view(1, -1, 1, 1))

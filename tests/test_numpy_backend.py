@@ -87,6 +87,12 @@ def test_shapes_all_lengths(t, skeleton, c, v):
     assert out.shape == (3, c, t, v) and out.dtype == np.float32
     assert np.isfinite(out).all() and np.abs(out).max() <= 1.0
     assert _maxdiff(out[0], out[1]) > 1e-3  # different samples differ
+    try:
+        from model_runtime.torch_backend import TorchGenerator
+    except ImportError:
+        return
+    fast = TorchGenerator(cfg, random_params(cfg, t)).forward(z, [0, 4, 2], noise)
+    assert fast.shape == out.shape and _maxdiff(fast, out) <= ATOL_W
 
 
 def test_authors_widths_h36m_t1024():
@@ -148,3 +154,46 @@ def test_parity_with_torch_on_random_configurations(i):
             assert _maxdiff(a, b) <= ATOL_W * max(1.0, float(b.abs().max()))
         assert _maxdiff(fast.forward(z, labels, noise, psi=psi, w_mean=wm), want) <= ATOL_W
     assert np.abs(got).max() > 0.05  # the comparison is not between two near-zero tensors
+
+
+def test_parity_property_over_small_configurations():
+    """Random small architectures, including equal widths (identity residuals) and C = 1..3."""
+    torch = pytest.importorskip("torch")
+    hyp = pytest.importorskip("hypothesis")
+    st = hyp.strategies
+    from model_runtime.networks_torch import Generator
+    from model_runtime.torch_backend import TorchGenerator
+
+    torch.set_num_threads(1)
+
+    @hyp.settings(max_examples=12, deadline=None, derandomize=True)
+    @hyp.given(
+        n_classes=st.integers(1, 6),
+        latent=st.integers(4, 40),
+        mlp=st.integers(1, 3),
+        widths=st.lists(st.sampled_from([4, 8, 12]), min_size=5, max_size=5),
+        t=st.sampled_from([16, 32, 64]),
+        skeleton=st.sampled_from(["ntu25", "h36m16"]),
+        channels=st.integers(1, 3),
+        n=st.integers(1, 4),
+        psi=st.sampled_from([1.0, 0.5]),
+        seed=st.integers(0, 2**16),
+    )
+    def check(n_classes, latent, mlp, widths, t, skeleton, channels, n, psi, seed):
+        cfg = GeneratorConfig(n_classes=n_classes, latent_dim=latent, t_size=t, mlp_dim=mlp,
+                              channels=channels, skeleton=skeleton, widths=tuple(widths))  # fmt: skip
+        params = random_params(cfg, seed)
+        ours = NumpyGenerator(cfg, params)
+        module = Generator.from_params(cfg, params)
+        rng = np.random.default_rng(seed)
+        z, noise = draw_inputs(n, latent, ours.noise_shapes(), rng=rng)
+        labels = rng.integers(0, n_classes, n)
+        wm = ours.compute_w_mean(64, seed=seed)
+        with torch.no_grad():
+            want = module(z, labels, noise=noise, psi=psi, w_mean=wm).numpy()
+        assert want.shape == (n, channels, t, cfg.num_joints)
+        assert _maxdiff(ours.forward(z, labels, noise, psi=psi), want) <= ATOL_W
+        fast = TorchGenerator(cfg, params, wm)
+        assert _maxdiff(fast.forward(z, labels, noise, psi=psi), want) <= ATOL_W
+
+    check()
