@@ -204,3 +204,11 @@ def test_fuzz_mutated_files(text):
 )
 def test_fuzz_random_text(text):
     _parses_or_bvh_error(text)
+
+
+def test_node_subset_matches_full_kinematics():
+    b = parse_bvh(TEXT, "t.bvh")
+    full = forward_kinematics(b)
+    part = forward_kinematics(b, nodes=[2])
+    np.testing.assert_array_equal(part[:, :3], full[:, :3])  # arm_end and its ancestors
+    assert np.isnan(part[:, 3]).all()  # leg not asked for

@@ -256,3 +256,37 @@ def test_ntu_folder_and_authors_arrays_become_the_same_dataset(ntu_like, tmp_pat
     m = to_metres(a["x"], a["norm_min"], a["norm_max"]).transpose(0, 2, 3, 1)  # (N, T, V, 3)
     assert np.abs(m[:, 0, 0, :2]).max() < 1e-5  # SpineBase of frame 0 at x = y = 0
     assert m[..., 2].min() > -0.05 and np.median(m[:, :, 3, 2]) > 1.3  # upright, on the floor
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    n_frames=st.integers(0, 3),
+    n_bodies=st.integers(0, 3),
+    n_joints=st.sampled_from([24, 25, 25, 25]),
+    poison=st.sampled_from([None, np.nan, np.inf, 0.5]),
+)
+def test_fuzz_skeleton_writer_all_or_nothing(tmp_path, n_frames, n_bodies, n_joints, poison):
+    frames = []
+    for t in range(n_frames):
+        bodies = []
+        for m in range(n_bodies):
+            b = make_body(m + 1, 10 * t + m)
+            b.joints = b.joints[:n_joints]
+            if poison is not None:
+                b.joints[0, 11 if poison == 0.5 else 2] = poison
+            bodies.append(b)
+        frames.append(bodies)
+    path = tmp_path / "f" / "w.skeleton"
+    path.parent.mkdir(exist_ok=True)
+    for old in path.parent.iterdir():
+        old.unlink()
+    try:
+        ns.write_skeleton(path, frames)
+    except SkeletonFormatError:
+        assert list(path.parent.iterdir()) == []
+        return
+    back = ns.read_skeleton(path)
+    assert [len(f) for f in back] == [len(f) for f in frames]
+    assert list(path.parent.iterdir()) == [path]

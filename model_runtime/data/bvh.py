@@ -17,11 +17,11 @@ Errors are :class:`BvhError` with the file and line.
 
 from __future__ import annotations
 
+import io
 import lzma
 import math
 import os
 from dataclasses import dataclass
-from itertools import chain
 
 import numpy as np
 
@@ -256,24 +256,23 @@ def _parse_motion(lines, start: int, n_frames: int, n_channels: int, path: str) 
         raise BvhError(
             path, f"line {start + n_frames + 1}", f"more frame lines than the {n_frames} announced"
         )
-    split = [r.split() for r in rows]
-    for k, toks in enumerate(split):
+    if n_frames == 0:
+        return np.zeros((0, n_channels), dtype=np.float64)
+    try:  # fast path: numpy's C parser; any doubt goes to the exact line-by-line check below
+        arr = np.loadtxt(io.StringIO("\n".join(rows)), dtype=np.float64, comments=None, ndmin=2)
+        if arr.shape == (n_frames, n_channels) and np.isfinite(arr).all():
+            return arr
+    except ValueError:
+        pass
+    values = []
+    for k, row in enumerate(rows):
+        toks = row.split()
         if len(toks) != n_channels:
             raise BvhError(
                 path, f"line {start + k + 1}", f"{len(toks)} values, expected {n_channels} channels"
             )
-    if n_frames == 0:
-        return np.zeros((0, n_channels), dtype=np.float64)
-    try:
-        flat = np.array(list(chain.from_iterable(split)), dtype=np.float64)
-    except ValueError:
-        flat = None
-    if flat is None or not np.isfinite(flat).all():
-        for k, toks in enumerate(split):
-            for t in toks:
-                _float(t, path, start + k + 1, "frame value")
-        raise BvhError(path, None, "unreadable motion data")  # pragma: no cover
-    return flat.reshape(n_frames, n_channels)
+        values.append([_float(t, path, start + k + 1, "frame value") for t in toks])
+    return np.array(values, dtype=np.float64).reshape(n_frames, n_channels)
 
 
 def _axis_rotations(axis: str, deg: np.ndarray) -> np.ndarray:
@@ -303,6 +302,7 @@ def forward_kinematics(
     world: bool = True,
     scale: float = 0.01,
     local_points: list[tuple[int, tuple[float, float, float]]] | None = None,
+    nodes: list[int] | None = None,
 ) -> np.ndarray:
     """Positions of every node for every frame.
 
@@ -310,6 +310,7 @@ def forward_kinematics(
     :param world: convert to the world frame (metres with ``scale``, Z up); else file units/axes
     :param local_points: extra points ``(node index, offset in that node's frame, file units)``
         appended after the nodes, for landmarks the skeleton has no node for
+    :param nodes: compute only these nodes (and their ancestors); the others are NaN
     :returns: ``(F, J + len(local_points), 3)`` float64
     """
     motion = bvh.motion if frames is None else bvh.motion[frames]
@@ -320,15 +321,25 @@ def forward_kinematics(
     rot: list[np.ndarray | None] = [None] * n_nodes
     has_child = set(bvh.parents) | {i for i, _ in extra}
     starts = bvh.channel_start
+    wanted = set(range(n_nodes))
+    if nodes is not None:
+        pos[:] = np.nan
+        wanted = set()
+        for j in list(nodes) + [i for i, _ in extra]:
+            while j >= 0 and j not in wanted:
+                wanted.add(j)
+                j = bvh.parents[j]
     for j in range(n_nodes):
+        if j not in wanted:
+            continue
         p = bvh.parents[j]
         local_t = np.broadcast_to(bvh.offsets[j], (n, 3)).copy()
+        if any(ch.endswith("position") for ch in bvh.channels[j]):
+            local_t[:] = 0.0  # position channels replace the offset (as Blender's importer)
         local_r = None
         for c, ch in enumerate(bvh.channels[j]):
             col = motion[:, starts[j] + c]
             if ch.endswith("position"):
-                if c == 0 or not bvh.channels[j][c - 1].endswith("position"):
-                    local_t[:] = 0.0  # position channels replace the offset
                 local_t[:, "XYZ".index(ch[0])] = col
             else:
                 r = _axis_rotations(ch[0], col)

@@ -79,7 +79,8 @@ def daz_to_ntu25(bvh: Bvh, frames: slice | np.ndarray | None = None) -> np.ndarr
         mid = {k: [bvh.index(j) for j in v] for k, v in MIDPOINT.items()}
     except KeyError as e:
         raise BvhError(bvh.path, None, f"not the Daz skeleton ({e.args[0]})") from None
-    pos = forward_kinematics(bvh, frames=frames, scale=DAZ_SCALE, local_points=extra)
+    used = list(direct.values()) + [j for v in mid.values() for j in v]
+    pos = forward_kinematics(bvh, frames=frames, scale=DAZ_SCALE, local_points=extra, nodes=used)
     n_nodes = len(bvh.names)
     out = np.empty((pos.shape[0], len(NTU_JOINTS), 3))
     for i, name in enumerate(NTU_JOINTS):

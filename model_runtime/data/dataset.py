@@ -186,13 +186,20 @@ def build(
             st.append(starts)
             mi.append(np.full(n, mirrored))
             sp += [side[c.clip]] * n
-    x = np.concatenate(xs)  # (N, T, V, 3) metres
-    lo, hi = float(x.min()), float(x.max())
-    xn = (2.0 * (x - lo) / (hi - lo) - 1.0).transpose(0, 3, 1, 2)  # (N, 3, T, V)
+    lo, hi = min(float(w.min()) for w in xs), max(float(w.max()) for w in xs)
+    if not hi > lo:
+        raise ValueError("all windows are the same point; nothing to normalise")
+    x = np.empty((sum(len(w) for w in xs), 3, opts.T, xs[0].shape[2]), dtype=np.float32)
+    at = 0
+    for w in xs:  # (W, T, V, 3) metres -> (W, 3, T, V) in [-1, 1]
+        x[at : at + len(w)] = np.clip(2.0 * (w - lo) / (hi - lo) - 1.0, -1.0, 1.0).transpose(
+            0, 3, 1, 2
+        )
+        at += len(w)
     y = np.concatenate(ys)
     split = np.array(sp, dtype="<U5")
     return {
-        "x": np.clip(xn, -1.0, 1.0).astype(np.float32),
+        "x": x,
         "y": y,
         "class_names": np.array(class_names, dtype=str),
         "norm_min": np.float64(lo),

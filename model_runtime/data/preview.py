@@ -137,7 +137,7 @@ def contact_sheet(
             w, -facing_angle(w[0]) - np.pi / 2 + np.radians(30.0)
         )  # face the viewer (-Y)
         top = r * row_h
-        label = f"{data['class_names'][k]} {data['clip'][i]} @{int(data['start'][i])}"
+        label = f"{data['class_names'][k]} {data['clip'][i]} from {int(data['start'][i])}"
         draw_text(img, 3, top + 2, label)
         floor_row = top + row_h - 6
         img[floor_row, :] = FLOOR

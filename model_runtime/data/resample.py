@@ -48,9 +48,11 @@ def resample(x: np.ndarray, src_fps: float, dst_fps: float) -> np.ndarray:
         head = 2 * flat[0] - flat[ki][::-1]
         tail = 2 * flat[-1] - flat[f - 1 - ki]
         padded = np.concatenate([head, flat, tail])
-        # correlate every column with the kernel (symmetric, so convolution == correlation)
-        win = np.lib.stride_tricks.sliding_window_view(padded, len(h), axis=0)  # (F, C, K)
-        flat = win @ h
+        # correlate every column with the (symmetric) kernel, one tap at a time
+        out = np.zeros_like(flat)
+        for k, hk in enumerate(h):
+            out += hk * padded[k : k + f]
+        flat = out
     n = n_output_frames(f, src_fps, dst_fps)
     t = np.arange(n) * (src_fps / dst_fps)
     i0 = np.minimum(np.floor(t + 1e-9).astype(np.int64), f - 1)
