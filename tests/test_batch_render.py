@@ -31,6 +31,7 @@ CLASSES = ["walk", "jump", "run"]
 SPEC = """\
 [model]
 path = "{model}"
+backend = "numpy"
 
 [motion]
 classes = ["walk", "jump"]
@@ -311,3 +312,93 @@ def test_2d_joints_match_world_to_camera_view(setup, tmp_path):
     finally:
         worker._WORKERS.clear()
         bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def test_user_character_from_a_blend_file(setup, tmp_path):
+    """A rig in a .blend, retargeted with a preset: videos plus the rig's joint positions."""
+    from kinetic_gan_addon import scene
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    rig = scene.add_reference_rig(bpy.context.scene, location=(0.3, 0.0, 0.0), name="Hero")
+    blend = tmp_path / "hero.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    bones = len(rig.data.bones)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    text = setup["spec"].read_text()
+    text = text.replace('classes = ["walk", "jump"]', 'classes = ["walk"]')
+    spec = tmp_path / "user.toml"
+    spec.write_text(
+        text + '\n[character]\nblend = "hero.blend"\narmature = "Hero"\npreset = "ntu25"\n'
+    )
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "kinetic_gan_addon.batch", "render", str(spec), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=setup["env"],
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    clip = out / "clips" / "S001P001R001A001"
+    labels = json.loads((clip / "labels.json").read_text())
+    assert labels["character"]["kind"] == "blend" and labels["character"]["preset"] == "ntu25"
+    rig_joints = np.load(clip / "rig_joints3d.npy")
+    assert rig_joints.shape == (8, bones, 3) and np.isfinite(rig_joints).all()
+    assert np.load(clip / "rig_joints2d_C002.npy").shape == (8, bones, 2)
+    assert mp4.video_info(clip / "S001C001P001R001A001.mp4").frames == 8
+    # a wrong armature name is an error naming it, and nothing is written
+    bad = tmp_path / "bad.toml"
+    bad.write_text(spec.read_text().replace('armature = "Hero"', 'armature = "Villain"'))
+    out_bad = tmp_path / "out_bad"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "kinetic_gan_addon.batch",
+            "render",
+            str(bad),
+            "--out",
+            str(out_bad),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=setup["env"],
+        timeout=300,
+    )
+    assert proc.returncode == 2 and "character.armature" in proc.stderr and "Villain" in proc.stderr
+    assert not out_bad.exists()
+
+
+def test_png_sequence_with_cycles_when_gl_is_missing(setup, tmp_path):
+    """No OpenGL: Workbench falls back to Cycles with a warning; PNG frames instead of MP4."""
+    text = setup["spec"].read_text().replace('classes = ["walk", "jump"]', 'classes = ["jump"]')
+    text = text.replace("frames = 8", "frames = 4").replace("[[cameras]]\nazimuth = 45\n", "")
+    text = text.replace('engine = "BLENDER_WORKBENCH"', 'engine = "BLENDER_WORKBENCH"\nsamples = 1')
+    spec = tmp_path / "png.toml"
+    spec.write_text(text + '\n[outputs]\nvideo = "png"\nskeleton = false\n')
+    env = dict(setup["env"], **{compat_render.GL_ENV: "0"})
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "kinetic_gan_addon.batch", "render", str(spec), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=env,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "OpenGL is not available" in proc.stderr and "CYCLES" in proc.stderr
+    clip = out / "clips" / "S001P001R001A002"
+    labels = json.loads((clip / "labels.json").read_text())
+    assert labels["engine"] == "CYCLES" and labels["engine_requested"] == "BLENDER_WORKBENCH"
+    frames = sorted((clip / "S001C001P001R001A002").glob("*.png"))
+    assert len(frames) == 4 and not list(clip.glob("*.skeleton"))
+    img = bpy.data.images.load(str(frames[0]))
+    try:
+        assert tuple(img.size) == (64, 48)
+    finally:
+        bpy.data.images.remove(img)
+    row = json.loads((out / "manifest.jsonl").read_text())
+    assert sum(e["path"].endswith(".png") for e in row["files"]) == 5  # 4 frames + preview

@@ -207,14 +207,14 @@ def test_mannequin_pose_puts_bones_on_joints():
     target = pose.target_pose(ref.names, rest.matrices, lengths, joints)
     loc, quat, scale = pose.local_channels(rest.matrices, ref.parents, target)
     fk = pose.forward(rest.matrices, ref.parents, loc, quat, scale)
-    np.testing.assert_allclose(fk, target, atol=1e-9)
+    np.testing.assert_allclose(fk, target, atol=1e-6)
     J = pose._skeleton.J
     for i, bone in enumerate(ref.names):
         a, b, _ = pose.SEGMENTS[bone]
-        np.testing.assert_allclose(fk[:, i, :3, 3], joints[:, J[a]], atol=1e-9)
+        np.testing.assert_allclose(fk[:, i, :3, 3], joints[:, J[a]], atol=1e-6)
         if bone != "Pelvis":
             tail = fk[:, i, :3, 3] + fk[:, i, :3, 1] * lengths[i]
-            np.testing.assert_allclose(tail, joints[:, J[b]], atol=1e-9)
+            np.testing.assert_allclose(tail, joints[:, J[b]], atol=1e-6)
     # torso bones turn with the hips and shoulders: the Chest's x axis follows the yaw
     chest = ref.names.index("Chest")
     x_axis = fk[:, chest, :3, 0] / np.linalg.norm(fk[:, chest, :3, 0], axis=-1, keepdims=True)

@@ -21,6 +21,9 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--spec", help="spec to benchmark (default: a built-in 320x240 Workbench spec)")
     b.add_argument("--clips", type=int, default=4, help="clips to render (default 4)")
     b.add_argument("--out", help="keep the output here (default: a temporary folder)")
+    b.add_argument(
+        "--model", default="default", help="model for the built-in spec (default: bundled)"
+    )
     return ap
 
 

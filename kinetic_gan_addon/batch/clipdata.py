@@ -40,7 +40,9 @@ def clip_cameras(item: PlanItem, joints: np.ndarray, resolution) -> list[View]:
     return views
 
 
-def labels(item: PlanItem, spec: Spec, info: ModelInfo, views: list[View], character: dict) -> dict:
+def labels(
+    item: PlanItem, spec: Spec, info: ModelInfo, views: list[View], character: dict, engine: str
+) -> dict:
     w, h = spec.resolution
     return {
         "version": LABELS_VERSION,
@@ -66,7 +68,8 @@ def labels(item: PlanItem, spec: Spec, info: ModelInfo, views: list[View], chara
             "sun_elevation": item.lighting.sun_elevation,
             "background_rgb": list(item.lighting.background),
         },
-        "engine": spec.engine,
+        "engine": engine,
+        "engine_requested": spec.engine,
         "camera_convention": "opencv: x right, y down, z forward; pixel centres at integers",
         "cameras": [
             {
@@ -112,12 +115,13 @@ def write_clip_data(
     joints: np.ndarray,
     views: list[View],
     character: dict,
+    engine: str,
     rig_joints: np.ndarray | None = None,
 ) -> list[str]:
     """Write the clip's label files into ``stage``; returns their names."""
     w, h = spec.resolution
     names = []
-    files.write_json(stage / "labels.json", labels(item, spec, info, views, character))
+    files.write_json(stage / "labels.json", labels(item, spec, info, views, character, engine))
     names.append("labels.json")
     files.write_npy(stage / "joints3d.npy", joints.astype(np.float32))
     names.append("joints3d.npy")
@@ -130,6 +134,11 @@ def write_clip_data(
         files.write_npy(stage / f"joints2d_{c}.npy", uv.astype(np.float32))
         files.write_npy(stage / f"joints2d_{c}_inframe.npy", in_frame)
         names += [f"joints2d_{c}.npy", f"joints2d_{c}_inframe.npy"]
+        if rig_joints is not None:
+            ruv, rin, _ = project(rig_joints, view.K, view.extrinsic, w, h)
+            files.write_npy(stage / f"rig_joints2d_{c}.npy", ruv.astype(np.float32))
+            files.write_npy(stage / f"rig_joints2d_{c}_inframe.npy", rin)
+            names += [f"rig_joints2d_{c}.npy", f"rig_joints2d_{c}_inframe.npy"]
         if spec.skeleton:
             fname = f"{view.name}.skeleton"
             text = skeleton_text(joints, view, uv, in_frame, fname)

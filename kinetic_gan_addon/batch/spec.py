@@ -41,9 +41,9 @@ class CameraSpec:
 
     azimuth: float = 0.0
     elevation: float = 10.0
-    distance: float = 4.5
+    distance: float = 4.0
     height: float = 1.0
-    focal_length: float = 30.0
+    focal_length: float = 35.0
     sensor_width: float = 36.0
     jitter: Jitter = field(default_factory=Jitter)
 

@@ -50,14 +50,21 @@ class Stage:
             self._ref = self._reference_arrays()
         else:
             self.character = self._append_character()
-            self.preset = rigs.load_preset(spec.preset) if spec.preset != "auto" else None
+            self._rest = bridge.rig_rest(self.character)
+            if spec.preset == "auto":
+                self.preset = rigs.auto_map(self._rest.names, self._rest.parents, self._rest)
+            else:
+                try:
+                    self.preset = rigs.load_preset(self._preset_arg(spec.preset))
+                except (OSError, ValueError) as exc:
+                    raise SpecError(f"{spec.path}: character.preset: {exc}") from exc
             self.character_info = {
                 "kind": "blend",
                 "blend": str(spec.resolved_path(spec.blend)),
                 "armature": spec.armature,
                 "preset": spec.preset,
+                "bones": list(self._rest.names),
             }
-            self._rest = bridge.rig_rest(self.character)
         self.cameras = [self._add_camera(i) for i in range(len(spec.cameras))]
         self.sun = self._add_sun()
         self.render_seconds = 0.0  # time spent inside the engine's render calls
@@ -120,12 +127,18 @@ class Stage:
     def _append_character(self):
         path = str(self.spec.resolved_path(self.spec.blend))
         name = self.spec.armature
-        with bpy.data.libraries.load(path, link=False) as (src, dst):
-            if name not in src.objects:
-                raise SpecError(
-                    f"{self.spec.path}: character.armature: {path} has no object {name!r}"
-                )
-            dst.objects = list(src.objects)
+        try:
+            with bpy.data.libraries.load(path, link=False) as (src, dst):
+                if name not in src.objects:
+                    raise SpecError(
+                        f"{self.spec.path}: character.armature: {path} has no object {name!r} "
+                        f"(objects: {', '.join(src.objects[:20])})"
+                    )
+                dst.objects = list(src.objects)
+        except OSError as exc:
+            raise SpecError(
+                f"{self.spec.path}: character.blend: cannot read {path}: {exc}"
+            ) from exc
         arm = next(o for o in dst.objects if o is not None and o.name == name)
         if arm.type != "ARMATURE":
             raise SpecError(
@@ -147,6 +160,12 @@ class Stage:
                 bpy.data.objects.remove(obj)
         arm.animation_data_clear()
         return arm
+
+    def _preset_arg(self, preset: str):
+        """A built-in preset name, or a preset file relative to the spec."""
+        if preset in rigs.builtin_presets():
+            return preset
+        return str(self.spec.resolved_path(preset))
 
     def _reference_arrays(self):
         names, parents, rest = bridge.rest_arrays(self.character)
@@ -184,10 +203,17 @@ class Stage:
             actions.assign_action(arm, channels)
             rig_joints = None
         else:
-            result = rigs.retarget(joints, self._rest, self.preset)
+            world = np.array(arm.matrix_world, dtype=np.float64)
+            inv = np.linalg.inv(world)
+            result = rigs.retarget(
+                joints @ inv[:3, :3].T + inv[:3, 3], self._rest, self.preset, fps=fps
+            )
             old = actions.active_action(arm)
-            scene.apply_motion(arm, result, ACTION_PREFIX + name, joints=None)
-            rig_joints = bridge.pose_heads(arm, range(1, len(joints) + 1), self.scene)
+            scene.apply_motion(arm, result, ACTION_PREFIX + name)
+            heads, _ = rigs.pose_heads_tails(
+                self._rest, result.rotations, result.root_location, result.root_bone
+            )
+            rig_joints = heads @ world[:3, :3].T + world[:3, 3]
         if old is not None:
             bpy.data.actions.remove(old)
         return rig_joints

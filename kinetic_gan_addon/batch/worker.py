@@ -74,10 +74,16 @@ def render_clip(
         views = clipdata.clip_cameras(item, joints, spec.resolution)
         rig_joints = worker.stage.pose(item.name, joints, item.fps)
         worker.stage.light(item.lighting)
-        character = dict(worker.stage.character_info)
-        character["engine_used"] = worker.engine
         names = clipdata.write_clip_data(
-            stage_dir, item, spec, worker.info, joints, views, character, rig_joints
+            stage_dir,
+            item,
+            spec,
+            worker.info,
+            joints,
+            views,
+            worker.stage.character_info,
+            worker.engine,
+            rig_joints,
         )
         rendered: list[Path] = []
         for i, view in enumerate(views):

@@ -1,0 +1,120 @@
+"""``python -m kinetic_gan_addon.batch bench``: clips/hour and the pipeline's overhead.
+
+Renders a spec (default: one class of the bundled model, 320×240 Workbench, the three default
+cameras, 32 frames per clip) into a fresh folder with the per-clip code of the driver, and the
+same frames again with nothing but the engine (``render.render(animation=True)`` on the
+same scene, same cameras). Overhead = (pipeline time − bare engine time) / bare engine time,
+both measured without the one-off start-up (model load, GL probe, scene build), which is
+reported separately. Pipeline and bare renders alternate clip by clip, so that changes in the
+machine's load affect both alike.
+"""
+
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import bpy
+
+from . import driver, manifest, worker
+from .stage import quiet_stdout
+
+DEFAULT_SPEC = """\
+[model]
+path = "{model}"
+
+[motion]
+classes = ["{cls}"]
+clips_per_class = {clips}
+frames = 32
+seed = 0
+
+[render]
+engine = "BLENDER_WORKBENCH"
+resolution = [320, 240]
+"""
+
+
+def _default_spec(folder: Path, clips: int, model: str) -> Path:
+    from . import motion
+    from .spec import spec_from_dict
+
+    _, info = motion.load(spec_from_dict({"model": {"path": model}}, folder / "bench.toml"))
+    p = folder / "bench.toml"
+    p.write_text(DEFAULT_SPEC.format(model=model, cls=info.class_names[0], clips=clips), "utf-8")
+    return p
+
+
+def bare_render(stage, folder: Path) -> float:
+    """Seconds the engine alone takes to render every camera of the current clip again."""
+    sc = stage.scene
+    total = 0.0
+    for i, cam in enumerate(stage.cameras):
+        sc.camera = cam
+        sc.render.filepath = str(folder / f"bare_{i}_")
+        start = time.perf_counter()
+        with quiet_stdout():
+            bpy.ops.render.render(animation=True, scene=sc.name)
+        total += time.perf_counter() - start
+        for f in folder.glob(f"bare_{i}_*"):
+            f.unlink()
+    return total
+
+
+def run(spec_path: Path | None, clips: int, out: Path | None, model: str = "default") -> dict:
+    """Each clip goes through the pipeline, then its frames through the bare engine, in turn
+    (so that a change in machine load hits both alike)."""
+    with tempfile.TemporaryDirectory(prefix="kgan_bench_") as tmp:
+        tmp = Path(tmp)
+        own_spec = spec_path is not None
+        spec_path = Path(spec_path) if own_spec else _default_spec(tmp, clips, model)
+        target = Path(out) if out else tmp / "out"
+        t0 = time.perf_counter()
+        p = driver.prepare(spec_path)
+        w = worker.worker_for(p.spec)
+        target.mkdir(parents=True, exist_ok=True)
+        startup = time.perf_counter() - t0
+        previews = driver.preview_names(p.plan, p.spec.contact_sheet_clips)
+        pipeline = bare = 0.0
+        engine_start = w.render_seconds
+        items = p.plan[:clips] if own_spec else p.plan
+        for item in items:
+            start = time.perf_counter()
+            entries = worker.render_clip(item, target, p.spec, preview=item.name in previews)
+            manifest.append(target, driver._row(item, entries))
+            pipeline += time.perf_counter() - start
+            bare += bare_render(w.stage, tmp)
+        start = time.perf_counter()
+        driver.finish(target, p)
+        pipeline += time.perf_counter() - start
+    n = len(items)
+    frames = n * p.spec.frames * len(p.spec.cameras)
+    return {
+        "clips": n,
+        "frames": frames,
+        "resolution": list(p.spec.resolution),
+        "engine": w.engine,
+        "startup_s": round(startup, 3),
+        "pipeline_s": round(pipeline, 3),
+        "engine_inside_pipeline_s": round(w.render_seconds - engine_start, 3),
+        "bare_engine_s": round(bare, 3),
+        "clips_per_hour": round(3600.0 * n / pipeline, 1),
+        "frames_per_s": round(frames / pipeline, 2),
+        "bare_frames_per_s": round(frames / bare, 2),
+        "overhead_pct": round(100.0 * (pipeline - bare) / bare, 1),
+        "non_engine_pct": round(
+            100.0 * (pipeline - (w.render_seconds - engine_start)) / pipeline, 1
+        ),
+    }
+
+
+def main(args) -> None:
+    result = run(args.spec, args.clips, args.out, args.model)
+    print(
+        f"{result['clips']} clips, {result['frames']} frames at {result['resolution'][0]}x"
+        f"{result['resolution'][1]} ({result['engine']}): {result['clips_per_hour']:.0f} clips/hour, "
+        f"{result['frames_per_s']:.1f} frames/s; bare engine {result['bare_frames_per_s']:.1f} frames/s; "
+        f"overhead {result['overhead_pct']:+.1f}%, time outside the engine "
+        f"{result['non_engine_pct']:.1f}% (start-up {result['startup_s']:.1f} s, not included)"
+    )
+    print(json.dumps(result, sort_keys=True))
