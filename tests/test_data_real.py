@@ -11,7 +11,7 @@ import pytest
 
 from model_runtime.data import dataset
 from model_runtime.data.bvh import forward_kinematics, read_bvh
-from model_runtime.data.cmu import DIRECT, TPOSE_FRAMES, daz_to_ntu25
+from model_runtime.data.cmu import DIRECT, TPOSE_FRAMES, clip_to_ntu25, daz_to_ntu25
 from model_runtime.data.labels import read_sources
 from model_runtime.data.ntu25 import INDEX
 from model_runtime.data.resample import n_output_frames, resample
@@ -40,7 +40,7 @@ def clips(sources):
 
 @pytest.fixture(scope="session")
 def parsed(clips):
-    """clip id -> dict(frames, bone_change, bone_len, offsets_len, ntu30, lshldr_rest_x)."""
+    """clip id -> dict(frames, bone_change, bone_len, offset_len, ntu_frames, ntu30, rest_x)."""
     out = {}
     for c in clips:
         bvh = read_bvh(c.path)
@@ -55,9 +55,8 @@ def parsed(clips):
             "bone_change": float(((lengths.max(0) - lengths.min(0)) / mean).max()),
             "bone_len": mean,
             "offset_len": np.linalg.norm(bvh.offsets[child], axis=-1),
-            "ntu": ntu,
+            "ntu_frames": len(ntu),
             "ntu30": resample(ntu, c.fps, 30.0),
-            "names": bvh.names,
             "rest_x": {n: float(bvh.offsets[bvh.index(n)][0]) for n in ("lCollar", "rCollar")},
         }
     return out
@@ -76,9 +75,11 @@ def test_every_clip_listed_and_parsed(sources, clips, parsed):
     for c in clips:
         p = parsed[c.clip]
         assert p["frames"] == c.frames, c.clip
-        assert p["ntu"].shape == (c.frames - TPOSE_FRAMES, 25, 3)
+        assert p["ntu_frames"] == c.frames - TPOSE_FRAMES
         assert p["ntu30"].shape[0] == n_output_frames(c.frames - TPOSE_FRAMES, c.fps, 30.0)
         assert np.isfinite(p["ntu30"]).all()
+    salsa = next(c for c in clips if c.clip == "61_03")
+    np.testing.assert_array_equal(clip_to_ntu25(salsa.path, salsa.fps), parsed["61_03"]["ntu30"])
 
 
 def test_salsa_takes_use_the_labels_frame_rate(clips, parsed):
@@ -264,3 +265,19 @@ def test_mirror_option_adds_flagged_copies(clips, parsed):
     np.testing.assert_array_equal(d["split"][:n], d["split"][n:])
     m = dataset.to_metres(d["x"], d["norm_min"], d["norm_max"]).transpose(0, 2, 3, 1)
     np.testing.assert_allclose(m[n:], mirror(m[:n]), atol=1e-4)
+
+
+def test_short_clips_padded_on_request(clips, parsed, implausible):
+    runs = [c for c in clips if c.action == "run" and c.clip not in implausible]
+    joints = {c.clip: parsed[c.clip]["ntu30"] for c in runs}
+    d = dataset.build(
+        runs, dataset.Options(short="pad", split="none"), joints=joints, log=lambda s: None
+    )
+    assert list(d["class_names"]) == ["run"] and len(d["y"]) == len(runs) == 10
+    m = dataset.to_metres(d["x"], d["norm_min"], d["norm_max"]).transpose(0, 2, 3, 1)
+    for k, clip in enumerate(d["clip"]):
+        n = len(joints[str(clip)])
+        assert n < 64
+        np.testing.assert_allclose(
+            m[k, n:], np.broadcast_to(m[k, n - 1], m[k, n:].shape), atol=1e-6
+        )
