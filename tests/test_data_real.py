@@ -1,6 +1,6 @@
 """The data pipeline on the real CMU clips in ../shared/data (skipped when absent).
 
-Every clip is read once per test session (``parsed``): bone-length statistics from full forward
+Every clip is read once per pytest run (``parsed``): bone-length statistics from full forward
 kinematics and the NTU-25 joints at 30 fps are kept, the rest is dropped.
 """
 

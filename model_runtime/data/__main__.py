@@ -1,4 +1,4 @@
-"""Command line: ``python -m model_runtime.data {prepare,preview} ...``.
+"""Command line: ``python -m model_runtime.data {prepare,from-ntu,from-authors,preview} ...``.
 
 prepare       labelled BVH folders -> the windowed NTU-25 training set (.npz, keys in dataset.py)
 from-authors  the same .npz from the authors' (N, C, T, V, M) .npy and label .pkl
