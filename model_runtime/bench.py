@@ -24,13 +24,16 @@ FIXTURE = (
 )
 
 
+CLOCK = time.perf_counter
+
+
 def _best(fn, repeats: int) -> float:
     fn()
     best = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, CLOCK() - t0)
     return best
 
 
@@ -56,7 +59,16 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--t-size", type=int, default=None)
     ap.add_argument("--threads", type=int, default=None, help="torch intra-op threads")
+    ap.add_argument(
+        "--cpu-time",
+        action="store_true",
+        help="time with this process's CPU time instead of the wall clock (steadier on a busy "
+        "machine; equal to wall time only single-threaded: use with --threads 1 and "
+        "OPENBLAS_NUM_THREADS=1)",
+    )
     args = ap.parse_args(argv)
+    global CLOCK
+    CLOCK = time.process_time if args.cpu_time else time.perf_counter
     if Path(args.model).is_file():
         ck = load_checkpoint(args.model, t_size=args.t_size)
         cfg, params, label = ck.config, ck.params, Path(args.model).name
@@ -82,7 +94,10 @@ def main(argv=None) -> int:
     print(
         f"model {label}: T={cfg.t_size}, V={cfg.num_joints}, C={cfg.channels}, classes={cfg.n_classes}"
     )
-    print(f"cpus {os.cpu_count()}, torch threads {torch.get_num_threads() if torch else '-'}")
+    print(
+        f"cpus {os.cpu_count()}, torch threads {torch.get_num_threads() if torch else '-'}, "
+        f"clock {'process CPU time' if args.cpu_time else 'wall'}"
+    )
     rng = np.random.default_rng(0)
     shapes = backends["numpy"].noise_shapes()
     for n in [int(b) for b in args.batches.split(",")]:
