@@ -187,10 +187,20 @@ def load_checkpoint(path, t_size: int | None = None, use_torch: bool | None = No
         config = config_from_authors_params(raw, t_size, path)
         params = validate_params(raw, config, path)
         return Checkpoint(path, params, config, None, sha, "authors-pth")
-    if magic[:1] == b"\x80":
+    if magic[:1] == b"\x80":  # a bare pickle: torch's pre-1.6 format, or anything else
+        if use_torch if use_torch is not None else torch_available():
+            from .torch_backend import read_pth_torch
+
+            raw = read_pth_torch(path)  # weights_only: refuses anything but tensors
+            config = config_from_authors_params(raw, t_size, path)
+            return Checkpoint(
+                path, validate_params(raw, config, path), config, None, sha, "authors-pth"
+            )
         raise CheckpointError(
-            f"{path}: this is a bare pickle, not a zip-format state_dict or safetensors file; "
-            f"refusing to unpickle it (pickles can run code)"
+            f"{path}: this is a bare pickle (torch's pre-1.6 format or not a checkpoint at all), not "
+            f"a zip-format state_dict or safetensors file; refusing to unpickle it without torch "
+            f"(pickles can run code). Convert it once where torch is installed: "
+            f"torch.save(torch.load(p, weights_only=True, map_location='cpu'), p)"
         )
     tensors, meta = read_safetensors(path)
     if meta.get("format") != FORMAT or "config" not in meta:

@@ -134,7 +134,7 @@ def test_pickle_that_runs_code_is_refused(tmp_path, use_torch):
         load_checkpoint(evil, use_torch=use_torch)
     bare = tmp_path / "bare.pth"
     bare.write_bytes(pickle.dumps(_RunsCode(marker), protocol=2))
-    with pytest.raises(CheckpointError, match="bare.pth.*refusing"):
+    with pytest.raises(CheckpointError, match="bare.pth.*(refusing|cannot be loaded safely)"):
         load_checkpoint(bare, use_torch=use_torch)
     assert not marker.exists()
 
@@ -166,6 +166,32 @@ def _rewrite_pickle(src, dst, old: bytes, new: bytes, drop: str | None = None):
             if drop is None or not info.filename.endswith(drop):
                 zout.writestr(info.filename, data)
     return dst
+
+
+@pytest.mark.parametrize("use_torch", [False, True])
+def test_gpu_saved_and_legacy_files(tmp_path, pth, params, use_torch):
+    """The authors saved from a CUDA model: storages say 'cuda:0'; older torch wrote bare pickles."""
+    if use_torch:
+        pytest.importorskip("torch")
+    cuda = _rewrite_pickle(
+        pth, tmp_path / "gpu.pth", b"X\x03\x00\x00\x00cpu", b"X\x06\x00\x00\x00cuda:0"
+    )
+    assert b"cuda:0" in zipfile.ZipFile(cuda).read("ntu60_mlp4_t64/data.pkl")
+    ck = load_checkpoint(cuda, use_torch=use_torch)
+    assert all(np.array_equal(ck.params[k], params[k]) for k in params)
+    if not use_torch:
+        return
+    import torch
+
+    legacy = tmp_path / "legacy.pth"
+    torch.save(torch.load(pth, weights_only=True), legacy, _use_new_zipfile_serialization=False)
+    assert legacy.read_bytes()[:1] == b"\x80"
+    ck = load_checkpoint(legacy, use_torch=True)
+    assert all(np.array_equal(ck.params[k], params[k]) for k in params)
+    with pytest.raises(
+        CheckpointError, match="legacy.pth: this is a bare pickle .* Convert it once"
+    ):
+        load_checkpoint(legacy, use_torch=False)
 
 
 def test_pth_storage_problems(tmp_path, pth):
