@@ -24,6 +24,7 @@ if importlib.util.find_spec("ray") is None:
 bpy = pytest.importorskip("bpy")
 
 from kinetic_gan_addon.batch import files, ray_engine  # noqa: E402
+from kinetic_gan_addon.batch.spec import SpecError  # noqa: E402
 from kinetic_gan_addon.compat import render as compat_render  # noqa: E402
 from kinetic_gan_addon.deps import submodule  # noqa: E402
 
@@ -163,9 +164,9 @@ def _kill_first_worker(out: Path, killed: list, stop: threading.Event):
         for p in clips.glob(f".*{files.PARTIAL}") if clips.is_dir() else []:
             pid = int(p.name[: -len(files.PARTIAL)].rsplit(".", 1)[1])
             cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
-            assert cmdline.startswith(b"ray::"), cmdline  # a worker of the test cluster
-            os.kill(pid, signal.SIGKILL)
-            killed.append((p.name, pid))
+            if cmdline.startswith(b"ray::"):  # a worker of the test cluster
+                os.kill(pid, signal.SIGKILL)
+            killed.append((p.name, cmdline))
             return
         time.sleep(0.005)
 
@@ -181,6 +182,7 @@ def test_killed_worker_is_retried(cluster, reference, tmp_path):
         stop.set()
         watcher.join()
     assert len(killed) == 1, "no worker was killed mid-clip"
+    assert killed[0][1].startswith(b"ray::"), killed  # the folder was a Ray worker's
     assert summary["complete"] and summary["clips_rendered"] == 2
     assert summary["retried_attempts"] == 1  # the dead attempt's staging folder was removed
     assert _rows(out) == ["S001P001R001A001", "S001P001R001A002"]  # one row per clip
@@ -205,10 +207,31 @@ def test_killed_driver_resumes_with_the_remaining_clips(cluster, reference, tmp_
         [*cmd, "--workers", "1"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE
     )
     _wait_rows(out, 1, first)
+    while not _partials(out):  # the second clip is being rendered
+        assert first.poll() is None, first.communicate()[1][-3000:]
+        time.sleep(0.002)
     first.send_signal(signal.SIGKILL)
     first.communicate()
     assert _rows(out) == ["S001P001R001A001"]  # one clip at a time: the second was in flight
+    # Its staging folder is deleted by the dying worker or, if that was killed first, by the
+    # next run; either way the finished data set below has none.
     second = _run(cmd)
     assert "1 clip(s) already finished, skipped" in second.stderr
     assert "1 clip(s) rendered" in second.stderr and "data set complete" in second.stderr
     _same_data_set(out, reference)
+
+
+def test_bad_character_is_reported_before_anything_is_written(cluster, tmp_path):
+    """The armature is looked up by the workers' scene set-up, before ``--out`` is created."""
+    blend = tmp_path / "empty.blend"
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    spec = tmp_path / "spec.toml"
+    spec.write_text(
+        cluster["spec"].read_text()
+        + f'\n[character]\nblend = "{blend}"\narmature = "NoSuchRig"\npreset = "auto"\n'
+    )
+    out = tmp_path / "out"
+    with pytest.raises(SpecError, match="character.armature.*NoSuchRig"):
+        ray_engine.render(spec, out, workers=2, stream=io.StringIO())
+    assert not out.exists()
