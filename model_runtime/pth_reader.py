@@ -71,11 +71,18 @@ class _RestrictedUnpickler(pickle.Unpickler):
         if key not in self.storages:
             member = f"{self.prefix}/data/{key}"
             try:
-                raw = self.archive.read(member)
+                info = self.archive.getinfo(member)
             except KeyError:
                 raise CheckpointError(
                     f"{self.path}: storage {member} is missing (truncated?)"
                 ) from None
+            itemsize = 2 if stype.dtype == "bf16" else np.dtype(stype.dtype).itemsize
+            if info.file_size != numel * itemsize:  # checked before anything is decompressed
+                raise CheckpointError(
+                    f"{self.path}: storage {member} holds {info.file_size} bytes, expected "
+                    f"{numel} elements of {stype.name} ({numel * itemsize} bytes)"
+                )
+            raw = self.archive.read(member)
             if stype.dtype == "bf16":
                 arr = _bf16_to_f32(raw)
             else:

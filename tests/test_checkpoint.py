@@ -198,7 +198,10 @@ def test_pth_storage_problems(tmp_path, pth):
     wrong_type = _rewrite_pickle(
         pth, tmp_path / "a.pth", b"torch\nFloatStorage", b"torch\nDoubleStorage"
     )
-    with pytest.raises(CheckpointError, match="a.pth: storage .* holds .* elements, expected"):
+    with pytest.raises(
+        CheckpointError,
+        match=r"a.pth: storage .* holds 1308736 bytes, expected 327184 elements of DoubleStorage",
+    ):
         read_pth_numpy(wrong_type)
     missing = _rewrite_pickle(pth, tmp_path / "b.pth", b"", b"", drop="/data/3")
     with pytest.raises(CheckpointError, match="b.pth: storage .*data/3 is missing"):
