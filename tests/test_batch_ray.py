@@ -235,3 +235,19 @@ def test_bad_character_is_reported_before_anything_is_written(cluster, tmp_path)
     with pytest.raises(SpecError, match="character.armature.*NoSuchRig"):
         ray_engine.render(spec, out, workers=2, stream=io.StringIO())
     assert not out.exists()
+
+
+def test_bench_compares_local_and_ray(cluster):
+    from kinetic_gan_addon.batch import ray_bench, worker
+
+    text = io.StringIO()
+    try:
+        report = ray_bench.run(cluster["spec"], workers=(1, 2), stream=text)
+    finally:  # the local run built its scene in this process
+        worker._WORKERS.clear()
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert set(report["runs"]) == {"local", "ray1", "ray2"}
+    assert all(r["clips"] == 2 and r["clips_per_hour"] > 0 for r in report["runs"].values())
+    assert report["same_manifest"] and 0 <= report["task_overhead_s"] < 5.0
+    for line in ("ray2 / ray1", "ray1 / local", "per-task overhead", "same manifest"):
+        assert line in text.getvalue()

@@ -1,8 +1,8 @@
 """Clips/hour of the local renderer against Ray with 1 and 2 (or more) workers, same spec.
 
-Every run renders the whole spec into its own folder, so each is a fresh data set; the rates
-use the render loop (set-up excluded: model, scene, Ray workers), and the wall rates include
-it. The per-task overhead is what the driver measures around a task minus the time inside it,
+Every run renders the whole spec into its own folder, so each is a fresh data set (and every
+manifest must equal the local one); the rates use the render loop (set-up excluded: model,
+scene, Ray workers), and the wall rates include it. The per-task overhead is what the driver measures around a task minus the time inside it,
 with one worker (one clip in flight); the per-clip difference of Ray with one worker against
 the local loop is printed beside it.
 """
@@ -26,30 +26,50 @@ def _rates(s: dict) -> dict:
     }
 
 
-def run(spec_path, workers=(1, 2), out=None, stream=sys.stdout) -> dict:
-    """Render ``spec_path`` locally and on a private Ray cluster with each worker count."""
+def run(spec_path, workers=(1, 2), out=None, repeat: int = 1, stream=sys.stdout) -> dict:
+    """Render ``spec_path`` locally and on a private Ray cluster with each worker count.
+
+    :param repeat: rounds; each round runs every configuration once (local, then Ray with each
+        worker count), and each configuration reports its fastest round, so that a change in the
+        machine's load between configurations weighs less.
+    """
     with tempfile.TemporaryDirectory(prefix="kgan_ray_bench_") as tmp:
         root = Path(out) if out else Path(tmp)
         log = io.StringIO()  # the runs' own progress output, shown only on failure
-        results = {}
+        results: dict[str, dict] = {}
+        overhead = None
+
+        def keep(name: str, summary: dict) -> None:
+            r = _rates(summary)
+            r["task_overhead_s"] = summary.get("task_overhead_s")
+            if name not in results or r["loop_s"] < results[name]["loop_s"]:
+                results[name] = r
+
         try:
-            results["local"] = _rates(driver.render(spec_path, root / "local", stream=log))
             ray, owned = ray_engine.connect(None, max(workers))
             try:
-                overhead = None
-                for n in workers:
-                    s = ray_engine.render(spec_path, root / f"ray{n}", workers=n, stream=log)
-                    results[f"ray{n}"] = _rates(s)
-                    if n == 1:
-                        overhead = s["task_overhead_s"]
+                for round_ in range(repeat):
+                    keep("local", driver.render(spec_path, root / f"local_{round_}", stream=log))
+                    for n in workers:
+                        keep(
+                            f"ray{n}",
+                            ray_engine.render(
+                                spec_path, root / f"ray{n}_{round_}", workers=n, stream=log
+                            ),
+                        )
             finally:
                 if owned:
                     ray.shutdown()
         except BaseException:
             print(log.getvalue(), file=sys.stderr)
             raise
-        reference = manifest.path_of(root / "local").read_bytes()
-        same = all(manifest.path_of(root / f"ray{n}").read_bytes() == reference for n in workers)
+        overhead = results.get("ray1", {}).get("task_overhead_s")
+        reference = manifest.path_of(root / "local_0").read_bytes()
+        same = all(
+            manifest.path_of(d).read_bytes() == reference
+            for d in root.iterdir()
+            if d.is_dir() and manifest.path_of(d).is_file()
+        )
     report = {"runs": results, "task_overhead_s": overhead, "same_manifest": same}
     _print(report, workers, stream)
     return report

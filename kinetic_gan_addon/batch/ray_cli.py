@@ -22,6 +22,7 @@ def parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="clips/hour: local renderer vs Ray with 1 and 2 workers")
     b.add_argument("spec", help="the spec file (TOML)")
     b.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="worker counts (1 2)")
+    b.add_argument("--repeat", type=int, default=1, help="rounds; the fastest of each is kept")
     b.add_argument("--out", help="keep the data sets here (default: a temporary folder)")
     return ap
 
@@ -46,7 +47,7 @@ def main(argv=None) -> int:
             return 130 if summary["stopped_by"] else 0
         from . import ray_bench
 
-        ray_bench.run(args.spec, tuple(args.workers), args.out)
+        ray_bench.run(args.spec, tuple(args.workers), args.out, args.repeat)
         return 0
     except SpecError as exc:
         print(f"error: {exc}", file=sys.stderr)
