@@ -163,3 +163,59 @@ def test_generator_trains_end_to_end():
     out = g(torch.randn(4, 512), torch.tensor([0, 1, 0, 1]))
     out.square().mean().backward()
     assert g.label_emb.weight.grad.abs().sum() > 0 and g.edge_importance[6].grad.abs().sum() > 0
+
+
+def _plain_forward(g, z, labels, noise):
+    """The authors' block order written out directly (add joints, repeat frames, residual, graph
+    conv, temporal conv, noise, activation), over the same modules: the reference for training."""
+    x = g.mlp(torch.cat((g.label_emb(labels), z), -1))
+    x = x.view(*x.shape, 1, 1)
+    for block, imp, nz in zip(g.st_gcn_networks, g.edge_importance, noise):
+        s = block.spec
+        if s.upsample:
+            x = x @ block.up
+        x = torch.nn.functional.interpolate(x, size=(s.t_out, x.shape[-1]))
+        res = {"none": 0, "identity": x}.get(s.residual)
+        res = block.residual(x) if res is None else res
+        n, _, t, v = x.shape
+        h = block.gcn.conv(x).view(n, 3, s.c_out, t, v)
+        h = torch.einsum("nkctv,kvw->nctw", h, block.A * imp)
+        y = block.tcn(h) + res + block.noise.weight * nz
+        x = torch.tanh(y) if s.activation == "tanh" else torch.nn.functional.leaky_relu(y, 0.2)
+    return x
+
+
+@pytest.mark.parametrize("t, skeleton, c", [(32, "ntu25", 3), (64, "h36m16", 2)])
+def test_training_forward_and_gradients_match_the_plain_block_order(t, skeleton, c):
+    """Train mode (BatchNorm on batch statistics): same outputs, gradients and running stats.
+
+    Gradients are compared in float64: in float32, gradients through batch statistics (e.g. of
+    conv biases right before a BatchNorm, which are exactly 0) are dominated by rounding.
+    """
+    cfg = GeneratorConfig(
+        n_classes=5, t_size=t, channels=c, skeleton=skeleton, widths=(48, 32, 24, 16, 8)
+    )
+    torch.manual_seed(1)
+    ours = Generator(cfg, mapping_init="torch").train()
+    with torch.no_grad():
+        for p in ours.parameters():
+            p.add_(torch.randn_like(p) * 0.1)
+    z, y = torch.randn(6, 512), torch.tensor([0, 1, 2, 3, 4, 0])
+    noise = [torch.randn(6, 1, tt, v) for tt, v in ours.synthesis.noise_shapes()]
+    with torch.no_grad():
+        a32, b32 = ours(z, y, noise=noise), _plain_forward(copy.deepcopy(ours), z, y, noise)
+    assert (a32 - b32).abs().max() <= 1e-5 and b32.std() > 0.05
+    ours = ours.double()
+    plain = copy.deepcopy(ours)
+    z, noise = z.double(), [nz.double() for nz in noise]
+    a, b = ours(z, y, noise=noise), _plain_forward(plain, z, y, noise)
+    weight = torch.linspace(-1, 1, a.numel(), dtype=torch.float64).view_as(a)
+    (a * weight).sum().backward()
+    (b * weight).sum().backward()
+    for (name, p), q in zip(ours.named_parameters(), plain.parameters()):
+        scale = max(1.0, float(q.grad.abs().max()))
+        assert (p.grad - q.grad).abs().max() <= 1e-9 * scale, name
+    assert max(float(p.grad.abs().max()) for p in plain.parameters()) > 1e-2
+    for (name, buf), ref_buf in zip(ours.named_buffers(), plain.buffers()):
+        if "running" in name:
+            assert torch.allclose(buf, ref_buf, atol=1e-9), name  # same BN statistics updates
