@@ -24,6 +24,7 @@ from .sampling import w_mean_inputs
 
 LRELU = 0.2
 SMALL_PLANE = 20  # T * V up to which a 1x1 convolution runs as a matmul
+TAPS_MIN_CHANNELS = 128  # temporal conv at input frame rate from this many channels
 
 
 def _as_tensor(x, dtype=None, device=None) -> torch.Tensor:
@@ -57,17 +58,28 @@ def conv1x1(
     return F.conv2d(x, weight, bias)
 
 
-def temporal_conv(tcn: nn.Sequential, y: torch.Tensor) -> torch.Tensor:
-    """``tcn`` (kernel-3 conv, zero padding 1, optional BatchNorm); with one frame only the
-    centre tap sees data, which is a matmul."""
+def temporal_conv(tcn: nn.Sequential, y: torch.Tensor, r: int = 1) -> torch.Tensor:
+    """``tcn`` (kernel-3 conv along T, zero padding 1, optional BatchNorm) applied to ``y``
+    repeated ``r`` times along T (nearest up-sampling), ``(N, C, T_in, V) -> (N, C, r T_in, V)``.
+
+    With one frame only the centre tap sees data (a matmul). With ``r > 1`` and enough channels
+    the three taps are computed at ``T_in`` (they commute with the repetition) and combined at
+    full resolution; BatchNorm always sees the full-resolution tensor.
+    """
     conv = tcn[0]
-    if y.shape[2] == 1:
-        n, c, _, v = y.shape
+    n, c, t_in, v = y.shape
+    if t_in == 1 and r == 1:
         flat = y.permute(0, 3, 1, 2).reshape(n * v, c)
         out = F.linear(flat, conv.weight[:, :, 1, 0], conv.bias)
         out = out.view(n, v, -1, 1).permute(0, 2, 3, 1)
+    elif r > 1 and c >= TAPS_MIN_CHANNELS:
+        w = conv.weight[:, :, :, 0].permute(2, 0, 1).reshape(3 * c, c, 1, 1)  # taps t-1, t, t+1
+        z = conv1x1(y, w).repeat_interleave(r, dim=2).view(n, 3, c, t_in * r, v)
+        prev = F.pad(z[:, 0], (0, 0, 1, 0))[:, :, :-1]  # tap on frame t - 1
+        nxt = F.pad(z[:, 2], (0, 0, 0, 1))[:, :, 1:]  # tap on frame t + 1
+        out = z[:, 1] + prev + nxt + conv.bias.view(1, -1, 1, 1)
     else:
-        out = conv(y)
+        out = conv(temporal_resize(y, t_in * r))
     return tcn[1](out) if len(tcn) > 1 else out
 
 
@@ -130,8 +142,7 @@ class GeneratorBlock(nn.Module):
         A = self.A * importance  # (K, V, V)
         if s.upsample:
             A = torch.einsum("cv,kvw->kcw", self.up, A)  # (K, Vc, V): up-sample, then mix
-        y = temporal_resize(self.gcn(x, A), s.t_out)
-        y = temporal_conv(self.tcn, y)
+        y = temporal_conv(self.tcn, self.gcn(x, A), s.t_out // x.shape[2])
         if s.residual == "conv":
             conv, bn = self.residual[0], self.residual[1]
             res = conv1x1(x, conv.weight)  # bias after up-sampling, as in the original

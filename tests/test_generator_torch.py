@@ -185,16 +185,18 @@ def _plain_forward(g, z, labels, noise):
     return x
 
 
-@pytest.mark.parametrize("t, skeleton, c", [(32, "ntu25", 3), (64, "h36m16", 2)])
-def test_training_forward_and_gradients_match_the_plain_block_order(t, skeleton, c):
+@pytest.mark.parametrize(
+    "t, skeleton, c, widths",
+    [(32, "ntu25", 3, (48, 32, 24, 16, 8)), (64, "h36m16", 2, (48, 32, 24, 16, 8)),
+     (32, "ntu25", 3, (96, 160, 144, 136, 8))],  # wide: temporal taps at the input frame rate
+)  # fmt: skip
+def test_training_forward_and_gradients_match_the_plain_block_order(t, skeleton, c, widths):
     """Train mode (BatchNorm on batch statistics): same outputs, gradients and running stats.
 
     Gradients are compared in float64: in float32, gradients through batch statistics (e.g. of
     conv biases right before a BatchNorm, which are exactly 0) are dominated by rounding.
     """
-    cfg = GeneratorConfig(
-        n_classes=5, t_size=t, channels=c, skeleton=skeleton, widths=(48, 32, 24, 16, 8)
-    )
+    cfg = GeneratorConfig(n_classes=5, t_size=t, channels=c, skeleton=skeleton, widths=widths)
     torch.manual_seed(1)
     ours = Generator(cfg, mapping_init="torch").train()
     with torch.no_grad():
