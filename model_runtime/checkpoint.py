@@ -214,3 +214,19 @@ def load_checkpoint(path, t_size: int | None = None, use_torch: bool | None = No
     w_mean = tensors.pop(W_MEAN_KEY, None)
     params = validate_params(tensors, config, path)
     return Checkpoint(path, params, config, _check_w_mean(w_mean, config, path), sha, "safetensors")
+
+
+def convert_checkpoint(
+    src, dst, t_size: int | None = None, w_mean_seed: int = 0, **config_fields
+) -> Path:
+    """Re-save any loadable checkpoint (e.g. an authors' ``.pth``) in our format, with ``w_mean``
+    computed once (1000 draws, ``w_mean_seed``) when the source has none. ``config_fields``
+    (e.g. ``class_names``, ``fps``, ``norm_min``/``norm_max``) override the inferred config."""
+    from .numpy_backend import NumpyGenerator
+
+    ck = load_checkpoint(src, t_size=t_size)
+    config = GeneratorConfig.from_dict({**ck.config.to_dict(), **config_fields}, str(src))
+    w_mean = ck.w_mean
+    if w_mean is None:
+        w_mean = NumpyGenerator(config, ck.params).compute_w_mean(1000, seed=w_mean_seed)
+    return save_checkpoint(dst, ck.params, config, w_mean)

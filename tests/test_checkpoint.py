@@ -330,3 +330,22 @@ def test_not_a_generator_state_dict(tmp_path):
 def test_missing_file(tmp_path):
     with pytest.raises(CheckpointError, match="nothing.safetensors: no such model file"):
         load_checkpoint(tmp_path / "nothing.safetensors")
+
+
+def test_convert_authors_file(tmp_path, pth, params):
+    from model_runtime.checkpoint import convert_checkpoint
+    from model_runtime.numpy_backend import NumpyGenerator
+
+    out = convert_checkpoint(
+        pth, tmp_path / "ntu60.safetensors", t_size=128, fps=30.0, dataset="ntu60 (authors)"
+    )
+    ck = load_checkpoint(out)
+    assert (
+        ck.source == "safetensors"
+        and ck.config.t_size == 128
+        and ck.config.dataset == "ntu60 (authors)"
+    )
+    assert ck.config.class_names[0] == "drink water"
+    want = NumpyGenerator(ck.config, params).compute_w_mean(1000, seed=0)
+    np.testing.assert_allclose(ck.w_mean, want, atol=1e-6)
+    assert all(np.array_equal(ck.params[k], params[k]) for k in params)
