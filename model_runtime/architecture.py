@@ -150,3 +150,23 @@ def discriminator_blocks(cfg: GeneratorConfig) -> list[DiscBlockSpec]:
         )
         for i in range(6)
     ]
+
+
+def discriminator_param_shapes(cfg: GeneratorConfig) -> dict[str, tuple[int, ...]]:
+    """Every discriminator ``state_dict`` key (the authors' naming) with its shape."""
+    shapes: dict[str, tuple[int, ...]] = {}
+    blocks = discriminator_blocks(cfg)
+    for b in blocks:
+        p = f"st_gcn_networks.{b.index}"
+        shapes[f"{p}.gcn.conv.weight"] = (K * b.c_out, b.c_in, 1, 1)
+        shapes[f"{p}.tcn.weight"] = (b.c_out, b.c_out, T_KERNEL, 1)
+        shapes[f"{p}.tcn.bias"] = (b.c_out,)
+        if b.residual == "conv":
+            shapes[f"{p}.residual.weight"] = (b.c_out, b.c_in, 1, 1)
+            shapes[f"{p}.residual.bias"] = (b.c_out,)
+    for b in blocks:
+        shapes[f"edge_importance.{b.index}"] = (K, b.num_joints, b.num_joints)
+    shapes["label_emb.weight"] = (cfg.n_classes, cfg.n_classes)
+    shapes["fcn.weight"] = (1, blocks[-1].c_out)
+    shapes["fcn.bias"] = (1,)
+    return shapes

@@ -221,3 +221,19 @@ def test_training_forward_and_gradients_match_the_plain_block_order(t, skeleton,
     for (name, buf), ref_buf in zip(ours.named_buffers(), plain.buffers()):
         if "running" in name:
             assert torch.allclose(buf, ref_buf, atol=1e-9), name  # same BN statistics updates
+
+
+@pytest.mark.parametrize("skeleton, c", [("ntu25", 3), ("h36m16", 2)])
+def test_discriminator_keys_follow_the_authors_layout(skeleton, c):
+    from model_runtime.architecture import discriminator_param_shapes
+
+    cfg = GeneratorConfig(n_classes=60, channels=c, skeleton=skeleton)
+    d = Discriminator(cfg)
+    got = {k: tuple(v.shape) for k, v in d.state_dict().items()}
+    assert got == discriminator_param_shapes(cfg)
+    # authors' widths: block 5 maps 512 -> 512, so its residual is the identity (no weights)
+    assert (
+        "st_gcn_networks.5.residual.weight" not in got
+        and "st_gcn_networks.0.residual.weight" not in got
+    )
+    assert got["st_gcn_networks.0.gcn.conv.weight"] == (96, 60 + c, 1, 1)
