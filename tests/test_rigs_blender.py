@@ -114,16 +114,19 @@ def check_rig(obj, preset, motion, expect_scale=None):
         b, f = plan.point_src[j]
         return heads[:, b] + f * (tails[:, b] - heads[:, b])
 
-    errs = []
-    for rp in plan.roles:
-        src = x[:, J[rp.role.b]] - x[:, J[rp.role.a]]
-        if rp.name == "pelvis":
-            rig = point("HipLeft") - point("HipRight")
-        else:
-            rig = point(rp.role.b) - heads[:, rp.chain[0]]
-        errs.append(_angle(rig, src))
-    errs = np.concatenate(errs)
-    out["median"], out["p95"] = float(np.median(errs)), float(np.percentile(errs, 95))
+    def direction_errors(x):
+        errs = []
+        for rp in plan.roles:
+            src = x[:, J[rp.role.b]] - x[:, J[rp.role.a]]
+            if rp.name == "pelvis":
+                rig = point("HipLeft") - point("HipRight")
+            else:
+                rig = point(rp.role.b) - heads[:, rp.chain[0]]
+            errs.append(_angle(rig, src))
+        errs = np.concatenate(errs)
+        return float(np.median(errs)), float(np.percentile(errs, 95))
+
+    out["median"], out["p95"] = direction_errors(x)
     assert out["median"] <= 2.0 and out["p95"] <= 5.0, out
 
     # hands (thumb) and feet (shin) twist: the rest reference carried by the evaluated bone
@@ -152,6 +155,9 @@ def check_rig(obj, preset, motion, expect_scale=None):
     w = motion[WALK]
     res = rigs.retarget(w, rest, preset, foot_lock=True)
     heads, tails, _ = play(obj, res)
+    assert np.isfinite(heads).all()
+    out["walk_median"], out["walk_p95"] = direction_errors(w)
+    assert out["walk_median"] <= 2.0 and out["walk_p95"] <= 5.0, out
     s = res.report["scale"]
     if expect_scale is not None:
         assert s == pytest.approx(expect_scale, rel=1e-6)

@@ -132,3 +132,62 @@ def test_root_below_a_mapped_bone_is_refused():
     preset.root = "Chest"
     with pytest.raises(rigs.PresetError, match="root bone 'Chest'.*'Spine'"):
         rigs.retarget(synthetic_motion(5)[0], rest, preset)
+
+
+def rig_for(preset: rigs.Preset) -> rigs.RigRest:
+    """A rest pose with the preset's bone names and hierarchy on the reference rig's geometry:
+    each role's chain splits the reference bone of that role; other bones sit at their parent's
+    tail."""
+    ref = rigs.reference_rig()
+    ref_roles = rigs.load_preset("ntu25").roles
+    geo = {}
+    for role, chain in preset.roles.items():
+        i = ref.names.index(ref_roles[role][0])
+        h, t = ref.heads[i], ref.tails[i]
+        for k, bone in enumerate(chain):
+            geo[bone] = (h + (t - h) * k / len(chain), h + (t - h) * (k + 1) / len(chain))
+    names = list(preset.hierarchy)
+    done = {}
+
+    def place(b):
+        if b in done:
+            return done[b]
+        if b in geo:
+            done[b] = geo[b]
+        else:
+            p = preset.hierarchy[b]
+            ph, pt = place(p) if p else (np.zeros(3), np.array([0.0, 0.0, 0.1]))
+            done[b] = (pt, pt + (pt - ph) * 0.3 + [0.0, 0.0, 1e-3])
+        return done[b]
+
+    heads = np.array([place(b)[0] for b in names])
+    tails = np.array([place(b)[1] for b in names])
+    return rigs.RigRest.from_heads_tails(names, [preset.hierarchy[b] for b in names], heads, tails)
+
+
+@pytest.mark.parametrize("name", [n for n in SHIPPED if n != "ntu25"])
+def test_shipped_preset_retargets_exactly(name):
+    """Every shipped preset drives a rig with its names: each role's chain lies on the source
+    segment, the motion has no NaN and auto_map finds the same mapping on it."""
+    preset = rigs.load_preset(name)
+    rest = rig_for(preset)
+    x, _ = synthetic_motion(60, seed=4)
+    res = rigs.retarget(x, rest, preset, foot_lock=True)
+    assert np.isfinite(res.rotations).all() and np.isfinite(res.root_location).all()
+    assert res.root_bone == preset.root
+    res = rigs.retarget(x, rest, preset, foot_lock=False)
+    plan = rigs.retarget_plan(rest, preset)
+    heads, tails = rigs.pose_heads_tails(rest, res.rotations, res.root_location, res.root_bone)
+    for rp in plan.roles:
+        b, f = plan.point_src[rp.role.b]
+        end = heads[:, b] + f * (tails[:, b] - heads[:, b])
+        start = heads[:, rp.chain[0]]
+        if rp.name == "pelvis":
+            b, f = plan.point_src["HipRight"]
+            start = heads[:, b] + f * (tails[:, b] - heads[:, b])
+        src = x[:, rigs.skeleton.J[rp.role.b]] - x[:, rigs.skeleton.J[rp.role.a]]
+        v = end - start
+        cos = np.sum(v * src, -1) / np.linalg.norm(v, axis=-1) / np.linalg.norm(src, axis=-1)
+        assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-3, (name, rp.name)
+    auto = rigs.auto_map(rest.names, rest.parents, rest)
+    assert auto.roles == preset.roles
