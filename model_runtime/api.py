@@ -55,6 +55,13 @@ class LoadedGenerator:
             self._impl.compute_w_mean(W_MEAN_DRAWS, seed=W_MEAN_SEED)
         self._rng = np.random.default_rng()
 
+    def __repr__(self) -> str:
+        c = self.config
+        return (
+            f"<LoadedGenerator {self.path.name} ({self.checkpoint.source}, {self.backend}): "
+            f"{c.n_classes} classes, {c.skeleton}, C={c.channels}, T={c.t_size}, {c.fps:g} fps>"
+        )
+
     # -- facts -------------------------------------------------------------------------------
     @property
     def classes(self) -> list[str]:
@@ -133,6 +140,8 @@ class LoadedGenerator:
         """
         lab = self.label_indices(labels)
         n = len(lab)
+        if n == 0:
+            raise ValueError("labels: expected at least one class index or name")
         if z is not None:
             z = np.asarray(z, np.float32)
             if z.ndim == 1:

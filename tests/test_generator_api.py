@@ -74,6 +74,9 @@ def test_seeds_labels_and_variation(pth, backend):
         g.generate(["moonwalk"])
     with pytest.raises(ValueError, match="label 60: expected a class index 0..59"):
         g.generate([60])
+    with pytest.raises(ValueError, match="labels: expected at least one"):
+        g.generate([])
+    assert "ntu60_mlp4_t64.pth (authors-pth" in repr(g) and "60 classes" in repr(g)
     with pytest.raises(ValueError, match="disagree on the batch size"):
         g.generate([1, 2], seeds=[1, 2, 3])
     with pytest.raises(ValueError, match=r"z: expected shape \(N, 512\)"):
