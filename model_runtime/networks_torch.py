@@ -5,9 +5,12 @@
 ``Generator.mapping`` and ``Generator.synthesis`` are views over those same parameters (they are
 not registered again, so they add no keys). The graph matrices are non-persistent buffers.
 
-Differences from the authors' code that do not change the arithmetic beyond float32 reordering:
-the mapping network runs batched, the truncation mean ``w_mean`` is computed once and kept, and
-noise can be passed in.
+Differences from the authors' code that change nothing beyond float32 rounding (a test compares
+outputs, float64 gradients and BatchNorm statistics with the plain block order): the mapping
+network runs batched; linear steps that commute with the joint up-sampling and the nearest frame
+repetition (bias-free 1x1 convs, wide temporal-conv taps) run before them; 1x1 convs on small
+planes are matmuls. The truncation mean ``w_mean`` is computed once and kept, and noise can be
+passed in.
 """
 
 from __future__ import annotations
