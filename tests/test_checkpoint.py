@@ -349,3 +349,22 @@ def test_convert_authors_file(tmp_path, pth, params):
     want = NumpyGenerator(ck.config, params).compute_w_mean(1000, seed=0)
     np.testing.assert_allclose(ck.w_mean, want, atol=1e-6)
     assert all(np.array_equal(ck.params[k], params[k]) for k in params)
+
+
+def test_authors_style_h36m_file_infers_its_config(tmp_path):
+    torch = pytest.importorskip("torch")
+    from model_runtime.networks_torch import Generator
+
+    cfg = GeneratorConfig(n_classes=10, channels=2, skeleton="h36m16", mlp_dim=2, t_size=32)
+    p = tmp_path / "h36m.pth"
+    torch.save(Generator(cfg).state_dict(), p)
+    for use_torch in (True, False):
+        c = load_checkpoint(p, t_size=256, use_torch=use_torch).config
+        assert (c.n_classes, c.channels, c.skeleton, c.mlp_dim, c.t_size) == (
+            10,
+            2,
+            "h36m16",
+            2,
+            256,
+        )
+        assert c.dataset == "h36m" and c.class_names[9] == "class_009"
