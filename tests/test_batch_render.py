@@ -402,3 +402,17 @@ def test_png_sequence_with_cycles_when_gl_is_missing(setup, tmp_path):
         bpy.data.images.remove(img)
     row = json.loads((out / "manifest.jsonl").read_text())
     assert sum(e["path"].endswith(".png") for e in row["files"]) == 5  # 4 frames + preview
+
+
+def test_blender_entry_script_dry_run(setup):
+    script = REPO / "kinetic_gan_addon" / "batch" / "blender_entry.py"
+    out = setup["root"] / "entry"
+    proc = subprocess.run(
+        [sys.executable, str(script), "--", str(setup["spec"]), "--out", str(out), "--dry-run"],
+        capture_output=True,
+        text=True,
+        env=setup["env"],
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "S001P001R001A002" in proc.stdout and not out.exists()

@@ -285,3 +285,27 @@ def test_pyskl_split_is_stable():
     picks = [pyskl.is_val(f"S001P001R{r:03d}A001", 0.2) for r in range(1, 501)]
     assert 0.12 < np.mean(picks) < 0.28
     assert picks == [pyskl.is_val(f"S001P001R{r:03d}A001", 0.2) for r in range(1, 501)]
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "examples").glob("*.toml")), ids=lambda p: p.name)
+def test_examples_are_valid_specs(path):
+    spec = parse_spec(path)
+    assert spec.frames >= 1 and spec.cameras
+
+
+def test_blender_entry_finds_its_package(tmp_path):
+    """Run as a plain script (as ``blender -P`` does): it imports its package by location."""
+    spec = write_spec(
+        tmp_path, MINIMAL.replace("[motion]", "[model]\npath = 'missing.safetensors'\n\n[motion]")
+    )
+    script = REPO / "kinetic_gan_addon" / "batch" / "blender_entry.py"
+    proc = subprocess.run(
+        [sys.executable, str(script), "--", str(spec), "--out", str(tmp_path / "o"), "--dry-run"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    # it got as far as loading the model named in the spec, through the package's own CLI
+    assert proc.returncode == 2, proc.stderr
+    assert "model.path" in proc.stderr and "missing.safetensors" in proc.stderr
+    assert not (tmp_path / "o").exists()
