@@ -171,12 +171,18 @@ def _run(ray, p: driver.Prepared, out: Path, workers, max_retries, stream, t0) -
     spec_ref = ray.put(p.spec)
     prepare_task = ray.remote(num_cpus=1, max_retries=max_retries)(_prepare_task)
     render_task = ray.remote(num_cpus=1, max_retries=max_retries)(_render_task)
-    # One set-up task per worker, at once: each worker imports bpy and builds its scene, and the
-    # first answer settles the engine (the GL probe runs once) before anything is written.
+    # One set-up task per worker, at once: each worker imports bpy, settles the engine (the GL
+    # probe) and builds its scene (a bad character file fails here), before anything is written.
     try:
         ready = ray.get([prepare_task.remote(spec_ref, None) for _ in range(n_workers)])
     except ray.exceptions.RayTaskError as exc:
         raise _remote_cause(ray, exc) from None
+    engines = {r["engine"] for r in ready}
+    if len(engines) > 1:
+        raise RuntimeError(
+            "workers disagree on the render engine (OpenGL works on some nodes only): "
+            + ", ".join(f"{r['worker']} {r['engine']}" for r in ready)
+        )
     engine = ready[0]["engine"]
     out.mkdir(parents=True, exist_ok=True)
     driver._check_out_dir(out, p.spec)
