@@ -95,7 +95,7 @@ def cluster(tmp_path_factory):
         mp.setenv(compat_render.GL_ENV, "1" if compat_render.gl_available() else "0")
         import ray
 
-        info = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        info = ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
         try:
             assert {n["NodeManagerAddress"] for n in ray.nodes()} == {"127.0.0.1"}
             yield {"root": root, "spec": spec, "address": info.address_info["gcs_address"]}

@@ -100,8 +100,8 @@ def connect(address: str | None, workers: int | None):
     if ray.is_initialized():
         return ray, False
     kwargs = {"include_dashboard": False, "log_to_driver": False}
-    if address is None:
-        ray.init(num_cpus=workers or os.cpu_count() or 1, **kwargs)
+    if address is None:  # "local": a new instance even if RAY_ADDRESS or `ray start` say otherwise
+        ray.init(address="local", num_cpus=workers or os.cpu_count() or 1, **kwargs)
     else:
         ray.init(address=address, **kwargs)
     return ray, True
