@@ -175,6 +175,25 @@ class RigRest:
         m[:, :3, 3] *= factor
         return RigRest(list(self.names), self.parents.copy(), m, self.lengths * factor)
 
+    def transformed(self, matrix) -> tuple[RigRest, float]:
+        """The rest pose in world space under an object matrix (rotation, uniform scale,
+        translation: ``obj.matrix_world``); returns it and the scale."""
+        a = np.asarray(matrix, dtype=np.float64)
+        if a.shape != (4, 4) or not np.isfinite(a).all():
+            raise RigError(f"armature_matrix must be a finite 4x4 matrix, got shape {a.shape}")
+        lin = a[:3, :3]
+        s = np.cbrt(np.linalg.det(lin))
+        if not s > 0 or not np.allclose(lin.T @ lin, s * s * np.eye(3), atol=1e-6 * s * s):
+            raise RigError(
+                "armature_matrix must be a rotation with uniform positive scale (no shear or "
+                "mirroring); apply the object's scale in Blender first"
+            )
+        q = lin / s
+        m = self.matrices.copy()
+        m[:, :3, :3] = q @ m[:, :3, :3]
+        m[:, :3, 3] = self.heads @ lin.T + a[:3, 3]
+        return RigRest(list(self.names), self.parents.copy(), m, self.lengths * s), float(s)
+
 
 def _check_acyclic(names, par):
     for i in range(len(names)):

@@ -219,6 +219,7 @@ def retarget(
     foot_lock: bool = True,
     scale="auto",
     fps: float = 30.0,
+    armature_matrix=None,
 ) -> RetargetResult:
     """Retarget NTU-25 joint positions onto an armature.
 
@@ -230,15 +231,21 @@ def retarget(
     :param in_place: remove the horizontal part of the root motion (keep the vertical).
     :param foot_lock: detect foot contacts and remove sliding (root height and leg IK).
     :param scale: ``"auto"`` (target leg length / source leg length) or a number: armature units
-        per source metre for the root path.
+        per source metre for the root path (``report["scale"]`` is in world units).
     :param fps: frame rate of ``joints`` (contact speed threshold and skating in m/s).
+    :param armature_matrix: the armature object's ``matrix_world`` when it is not identity
+        (e.g. an FBX import: Y-up bone data under a 90° X rotation and 0.01 scale); ``joints``
+        are then world space. Rotations and ``root_location`` stay in the bones' local frames.
     """
     x = check_joints(joints)
+    unit = 1.0
+    if armature_matrix is not None:
+        rest, unit = rest.transformed(armature_matrix)
     plan = make_plan(rest, load_preset(preset))
     table, refs = solve_world(plan, x)
 
     src_leg = contact.source_leg_length(x)
-    s = plan.leg_length / src_leg if scale == "auto" else float(scale)
+    s = plan.leg_length / src_leg if scale == "auto" else float(scale) * unit
     if not np.isfinite(s) or s <= 0:
         raise ValueError(f"scale must be a positive number or 'auto', got {scale!r}")
     g_src = contact.source_ground(x)
@@ -265,7 +272,7 @@ def retarget(
         )
         report.update(lock_report)
     rot_root = plan.rest.matrices[plan.root, :3, :3]
-    loc = (root_head - plan.rest.heads[plan.root]) @ rot_root  # R^T v per frame
+    loc = (root_head - plan.rest.heads[plan.root]) @ rot_root / unit  # R^T v per frame
     if not root_motion:
         loc[:] = 0.0
     quats = local_rotations(plan, table)

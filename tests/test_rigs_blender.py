@@ -88,10 +88,13 @@ def play(obj, res) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for f in range(t):
         scene.frame_set(f + 1)
         ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        world = ev.matrix_world
         for i, n in enumerate(names):
             pb = ev.pose.bones[n]
-            heads[f, i], tails[f, i], mats[f, i] = pb.head, pb.tail, np.array(pb.matrix)
-    return heads, tails, mats
+            heads[f, i], tails[f, i] = world @ pb.head, world @ pb.tail
+            mats[f, i] = np.array(world @ pb.matrix)
+    mats[..., :3, :3] /= np.linalg.norm(mats[..., :3, 0], axis=-1)[..., None, None]
+    return heads, tails, mats  # world space
 
 
 def _angle(u, v):
@@ -102,10 +105,12 @@ def _angle(u, v):
 def check_rig(obj, preset, motion, expect_scale=None):
     """Retarget both clips onto ``obj`` and check what Blender evaluates; returns the numbers."""
     rest = rest_of(obj)
-    plan = rigs.retarget_plan(rest, preset)
+    obj_matrix = np.array(obj.matrix_world)
+    world_rest = rest.transformed(obj_matrix)[0]
+    plan = rigs.retarget_plan(world_rest, preset)
     out = {}
     x = motion[DANCE]
-    res = rigs.retarget(x, rest, preset)
+    res = rigs.retarget(x, rest, preset, armature_matrix=obj_matrix)
     assert np.isfinite(res.rotations).all() and np.isfinite(res.root_location).all()
     heads, tails, mats = play(obj, res)
     assert np.isfinite(mats).all()
@@ -138,7 +143,7 @@ def check_rig(obj, preset, motion, expect_scale=None):
         if q not in plan.point_src:
             continue
         ref_rest = plan.points[J[q]] - plan.points[J[p]]
-        d_world = mats[:, b, :3, :3] @ rest.matrices[b, :3, :3].T
+        d_world = mats[:, b, :3, :3] @ world_rest.matrices[b, :3, :3].T
         carried = np.einsum("tij,j->ti", d_world, ref_rest)
         axis = x[:, J[rp.role.b]] - x[:, J[rp.role.a]]
         axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
@@ -153,7 +158,7 @@ def check_rig(obj, preset, motion, expect_scale=None):
 
     # walk: root path scale and foot skating after foot lock
     w = motion[WALK]
-    res = rigs.retarget(w, rest, preset, foot_lock=True)
+    res = rigs.retarget(w, rest, preset, foot_lock=True, armature_matrix=obj_matrix)
     heads, tails, _ = play(obj, res)
     assert np.isfinite(heads).all()
     out["walk_median"], out["walk_p95"] = direction_errors(w)
@@ -210,7 +215,7 @@ def test_bvh_import(bpy_factory, motion, shared_dir, tmp_path):
     print("cmu bvh", out)
 
 
-def synthetic_rig(pose: str, scale: float, seed: int):
+def synthetic_rig(pose: str, scale: float, seed: int, fbx: bool = False):
     """A Blender-named rig with other proportions than NTU's, a 3-bone spine, twist bones on the
     upper arms, random rolls; ``pose`` "T" (arms level) or "A" (arms 40° down, elbows bent)."""
     rng = np.random.default_rng(seed)
@@ -245,22 +250,33 @@ def synthetic_rig(pose: str, scale: float, seed: int):
     heads = np.array([p[b[2]] if isinstance(b[2], str) else b[2] for b in bones]) * scale
     tails = np.array([p[b[3]] if isinstance(b[3], str) else b[3] for b in bones]) * scale
     rolls = rng.uniform(-np.pi, np.pi, len(bones))
-    return build_armature(f"synthetic_{pose}", names, [b[1] for b in bones], heads, tails, rolls)
+    if fbx:  # Y-up bone data in centimetres under a 90° X rotation and 0.01 scale
+        heads = heads[:, [0, 2, 1]] * [1, 1, -1] * 100
+        tails = tails[:, [0, 2, 1]] * [1, 1, -1] * 100
+    obj = build_armature(f"synthetic_{pose}", names, [b[1] for b in bones], heads, tails, rolls)
+    if fbx:
+        obj.rotation_euler = (np.pi / 2, 0.0, 0.0)
+        obj.scale = (0.01, 0.01, 0.01)
+        bpy.context.view_layer.update()
+    return obj
 
 
-@pytest.mark.parametrize("pose,scale", [("T", 0.01), ("A", 100.0)])
-def test_synthetic_rigs(bpy_factory, motion, pose, scale):
-    obj = synthetic_rig(pose, scale, seed=7)
+@pytest.mark.parametrize(
+    "pose,scale,fbx", [("T", 0.01, False), ("A", 100.0, False), ("A", 1, True)]
+)
+def test_synthetic_rigs(bpy_factory, motion, pose, scale, fbx):
+    """T- and A-pose, random rolls, scaled; the last one Y-up like an FBX import."""
+    obj = synthetic_rig(pose, scale, seed=7, fbx=fbx)
     rest = rest_of(obj)
     preset = rigs.auto_map(rest.names, rest.parents, rest)
     assert preset.unmapped == [] and preset.roles["upper_arm.L"] == [
         "upper_arm.L",
         "upper_arm.L.001",
     ]
-    legs = rest.lengths[[rest.index("thigh.L"), rest.index("shin.L")]].sum()
+    legs = rest.lengths[[rest.index("thigh.L"), rest.index("shin.L")]].sum() * (0.01 if fbx else 1)
     src = contact.source_leg_length(motion[WALK])
     out = check_rig(obj, preset, motion, expect_scale=legs / src)
-    print(pose, scale, out)
+    print(pose, scale, "fbx" if fbx else "", out)
 
 
 def test_reference_rig(bpy_factory, motion):

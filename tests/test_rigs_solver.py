@@ -269,3 +269,24 @@ def test_forward_kinematics_matches_blender_formula():
     basis[:3, :3] = quat_to_matrix(q[1, i])
     expect = pose[1, p] @ np.linalg.inv(rest.matrices[p]) @ rest.matrices[i] @ basis
     assert np.allclose(pose[1, i], expect)
+
+
+def test_object_transform_of_an_fbx_style_rig(real):
+    """Y-up centimetre bone data under a 90° X rotation and 0.01 scale (what an FBX import
+    gives) retargets to the same local rotations as the Z-up metre rig."""
+    x = real[0]
+    ref = rigs.reference_rig()
+    to_yup = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # (x, y, z) -> (x, z, -y)
+    zup = rigs.RigRest.from_heads_tails(ref.names, ref.parents, ref.heads, ref.tails, ref.rolls)
+    m = zup.matrices.copy()
+    m[:, :3, :3] = to_yup @ m[:, :3, :3]
+    m[:, :3, 3] = zup.heads @ to_yup.T * 100.0
+    yup = rigs.RigRest(list(zup.names), zup.parents.copy(), m, zup.lengths * 100.0)
+    obj = np.eye(4)
+    obj[:3, :3] = to_yup.T * 0.01
+    a = rigs.retarget(x, zup, "ntu25")
+    b = rigs.retarget(x, yup, "ntu25", armature_matrix=obj)
+    assert np.abs(np.sum(a.rotations * b.rotations, -1)).min() > 1 - 1e-9
+    assert np.allclose(b.root_location, 100.0 * a.root_location, atol=1e-7)
+    with pytest.raises(rigs.RigError, match="uniform positive scale"):
+        rigs.retarget(x, yup, "ntu25", armature_matrix=np.diag([1.0, 2.0, 1.0, 1.0]))
