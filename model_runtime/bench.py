@@ -1,8 +1,11 @@
 """Throughput of the generator backends: ``python -m model_runtime.bench``.
 
-Prints samples/s of the numpy and the torch backend (and of the trainable torch module, for
-reference) at batch 1, 32 and 256, and the cost of one truncated call. Timings are the best of
-``--repeats`` runs after a warm-up, with the same inputs and pre-drawn noise for every backend.
+Prints samples/s of the numpy and the torch backend at batch 1, 32 and 256, and the cost of one
+truncated call. For reference on the same machine and load it also times the trainable torch
+module and ``authors-order``: the same network evaluated the way the authors' code does it (the
+mapping MLP one sample at a time, then per block: add joints, nearest resize, residual, graph
+conv, temporal conv). Timings are the best of ``--repeats`` runs after a warm-up, with the same
+inputs and pre-drawn noise for every backend.
 """
 
 from __future__ import annotations
@@ -50,6 +53,29 @@ def _random_params(cfg: GeneratorConfig) -> dict[str, np.ndarray]:
         else:
             out[k] = (rng.standard_normal(shape) * 0.05).astype(np.float32)
     return out
+
+
+def _authors_order(module, z, labels, noise):
+    """``(N, C, T, V)`` computed in the authors' order of operations (see the module docstring)."""
+    import torch
+    import torch.nn.functional as F
+
+    x = torch.cat((module.label_emb(labels), z), -1)
+    w = torch.stack([module.mlp(row) for row in x])  # one sample at a time, as the authors
+    x = w.view(*w.shape, 1, 1)
+    for block, imp, nz in zip(module.st_gcn_networks, module.edge_importance, noise):
+        s = block.spec
+        if s.upsample:
+            x = x @ block.up
+        x = F.interpolate(x, size=(s.t_out, x.shape[-1]))
+        res = {"none": 0, "identity": x}.get(s.residual)
+        res = block.residual(x) if res is None else res
+        n, _, t, v = x.shape
+        h = block.gcn.conv(x).view(n, 3, s.c_out, t, v)
+        h = torch.einsum("nkctv,kvw->nctw", h, block.A * imp)
+        y = block.tcn(h) + res + block.noise.weight * nz
+        x = torch.tanh(y) if s.activation == "tanh" else F.leaky_relu(y, 0.2)
+    return x
 
 
 def main(argv=None) -> int:
@@ -112,7 +138,10 @@ def main(argv=None) -> int:
                 zt, lt = torch.from_numpy(z), torch.from_numpy(labels)
                 nt = [torch.from_numpy(a) for a in noise]
                 dt = _best(lambda zt=zt, lt=lt, nt=nt: module(zt, lt, noise=nt), args.repeats)
-            row.append(f"torch-module {n / dt:8.0f}/s ({dt * 1e3:7.2f} ms)")
+                row.append(f"torch-module {n / dt:8.0f}/s ({dt * 1e3:7.2f} ms)")
+                ref = lambda zt=zt, lt=lt, nt=nt: _authors_order(module, zt, lt, nt)  # noqa: E731
+                dt = _best(ref, args.repeats)
+            row.append(f"authors-order {n / dt:8.0f}/s ({dt * 1e3:7.2f} ms)")
         print(f"batch {n:4d}: " + " | ".join(row))
     z, noise = draw_inputs(1, cfg.latent_dim, shapes, rng=rng)
     for name, b in backends.items():

@@ -237,3 +237,12 @@ def test_discriminator_keys_follow_the_authors_layout(skeleton, c):
         and "st_gcn_networks.0.residual.weight" not in got
     )
     assert got["st_gcn_networks.0.gcn.conv.weight"] == (96, 60 + c, 1, 1)
+
+
+def test_bench_authors_order_reference_replays_the_fixture(gen, ref):
+    from model_runtime.bench import _authors_order
+
+    noise = [torch.from_numpy(ref[f"noise/{i}"]) for i in range(7)]
+    with torch.no_grad():
+        out = _authors_order(gen, torch.from_numpy(ref["z"]), torch.from_numpy(ref["y"]), noise)
+    assert _maxdiff(out, ref["out"]) <= ATOL_OUT
