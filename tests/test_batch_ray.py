@@ -251,3 +251,20 @@ def test_bench_compares_local_and_ray(cluster):
     assert report["same_manifest"] and 0 <= report["task_overhead_s"] < 5.0
     for line in ("ray2 / ray1", "ray1 / local", "per-task overhead", "same manifest"):
         assert line in text.getvalue()
+
+
+def test_sigterm_on_a_private_instance_stops_and_resumes(cluster, reference, tmp_path):
+    """Without --address the command starts its own Ray instance (loopback) and stops it."""
+    out = tmp_path / "out"
+    cmd = _cli(cluster, "kinetic_gan_addon.batch.ray_cli", out, "--workers", "1")
+    first = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    _wait_rows(out, 1, first)
+    first.send_signal(signal.SIGTERM)
+    _, err = first.communicate(timeout=120)
+    assert first.returncode in (0, 130), err[-3000:]
+    assert _partials(out) == []
+    if first.returncode == 130:  # the signal came before the last clip was submitted
+        assert b"stopped by SIGTERM" in err and not (out / "pyskl_2d.pkl").exists()
+    second = _run(cmd)
+    assert "already finished, skipped" in second.stderr
+    _same_data_set(out, reference)
