@@ -217,20 +217,44 @@ def _labels(out: Path) -> dict[str, bytes]:
     return {k: v for k, v in _tree(out).items() if not k.endswith(".mp4")}
 
 
+def _wait_staging(out: Path, proc, timeout=120.0):
+    """Until a clip's staging folder exists (the first clip is being rendered)."""
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        clips = out / "clips"
+        if clips.is_dir() and any(p.name.endswith(".partial") for p in clips.iterdir()):
+            return
+        assert proc.poll() is None, proc.communicate()[1][-3000:]
+        time.sleep(0.005)
+    raise AssertionError("no clip started in time")
+
+
+def _popen(setup, out):
+    return subprocess.Popen(
+        _cmd(setup, out), cwd=REPO, env=setup["env"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+
+
 def test_sigkill_then_resume_gives_the_same_data_set(setup, reference):
     ref_out, _ = reference
     out = setup["root"] / "killed"
-    proc = subprocess.Popen(
-        _cmd(setup, out), cwd=REPO, env=setup["env"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
-    )
+    # 1. killed while the first clip renders: nothing is finished
+    proc = _popen(setup, out)
+    _wait_staging(out, proc)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate()
+    assert not (out / "manifest.jsonl").exists() or not (out / "manifest.jsonl").read_text()
+    # 2. the resumed run is killed just after its first clip: one row, the second clip lost
+    proc = _popen(setup, out)
     _wait_rows(out, 1, proc)
     proc.send_signal(signal.SIGKILL)
     proc.communicate()
     rows = (out / "manifest.jsonl").read_text().splitlines()
-    assert len(rows) == 1  # the second clip was lost, nothing else
-    second = _run(setup, out)
-    assert "1 clip(s) already finished, skipped" in second.stderr
-    assert "1 clip(s) rendered" in second.stderr
+    assert len(rows) == 1
+    # 3. the next run finishes only the second clip and cleans up after the killed runs
+    third = _run(setup, out)
+    assert "1 clip(s) already finished, skipped" in third.stderr
+    assert "1 clip(s) rendered" in third.stderr
     assert (out / "manifest.jsonl").read_bytes() == (ref_out / "manifest.jsonl").read_bytes()
     assert _labels(out) == _labels(ref_out)
     assert _tree(out) == _tree(ref_out)  # the videos are byte-identical too

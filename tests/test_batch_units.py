@@ -309,3 +309,25 @@ def test_blender_entry_finds_its_package(tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert "model.path" in proc.stderr and "missing.safetensors" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_clip_longer_than_the_model_is_an_error(tmp_path):
+    from kinetic_gan_addon.batch.motion import ModelInfo, check_length
+
+    info = ModelInfo(["walk"], fps=30.0, t_size=64, model_id="m", model_hash="h")
+    check_length(parse_spec(write_spec(tmp_path, "[motion]\nframes = 64\n")), info)
+    check_length(parse_spec(write_spec(tmp_path, "[motion]\nframes = 22\nfps = 10\n")), info)
+    with pytest.raises(SpecError, match=r"motion\.frames.*at most 64"):
+        check_length(parse_spec(write_spec(tmp_path, "[motion]\nframes = 65\n")), info)
+
+
+def test_output_folder_of_another_spec_is_refused(tmp_path):
+    from kinetic_gan_addon.batch import driver
+
+    out = tmp_path / "out"
+    out.mkdir()
+    driver._check_out_dir(out, parse_spec(write_spec(tmp_path, MINIMAL)))
+    driver._check_out_dir(out, parse_spec(write_spec(tmp_path, MINIMAL, "same.toml")))
+    other = parse_spec(write_spec(tmp_path, MINIMAL.replace("seed = 7", "seed = 8"), "b.toml"))
+    with pytest.raises(SystemExit, match="different spec.*seed"):
+        driver._check_out_dir(out, other)
