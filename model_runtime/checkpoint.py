@@ -16,7 +16,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +47,7 @@ class Checkpoint:
     w_mean: np.ndarray | None
     sha256: str
     source: str
+    metadata: dict[str, str] = field(default_factory=dict)  # extra header strings (ours only)
 
 
 def _sha256(path: Path) -> str:
@@ -103,14 +104,21 @@ def _check_w_mean(w_mean, config: GeneratorConfig, source) -> np.ndarray | None:
     return w.astype(np.float32).reshape(1, -1)
 
 
-def save_checkpoint(path, params: dict, config: GeneratorConfig, w_mean=None) -> Path:
-    """Write our format atomically. ``params``: authors'-key arrays; ``w_mean``: ``(1, D)``."""
+def save_checkpoint(
+    path, params: dict, config: GeneratorConfig, w_mean=None, metadata: dict | None = None
+) -> Path:
+    """Write our format atomically. ``params``: authors'-key arrays; ``w_mean``: ``(1, D)``;
+    ``metadata``: extra string entries for the header (e.g. training step, source commit)."""
     path = Path(path)
     clean = validate_params({k: np.asarray(v) for k, v in params.items()}, config, path)
     wm = _check_w_mean(w_mean, config, path)
     if wm is not None:
         clean[W_MEAN_KEY] = wm
-    return write_safetensors(path, clean, {"format": FORMAT, "config": config.to_json()})
+    extra = {str(k): str(v) for k, v in (metadata or {}).items()}
+    reserved = sorted({"format", "config"} & set(extra))
+    if reserved:
+        raise CheckpointError(f"{path}: metadata keys {reserved} are reserved")
+    return write_safetensors(path, clean, {**extra, "format": FORMAT, "config": config.to_json()})
 
 
 def config_from_authors_params(params: dict, t_size: int | None, source) -> GeneratorConfig:
@@ -213,7 +221,9 @@ def load_checkpoint(path, t_size: int | None = None, use_torch: bool | None = No
         config = GeneratorConfig.from_dict({**config.to_dict(), "t_size": int(t_size)}, str(path))
     w_mean = tensors.pop(W_MEAN_KEY, None)
     params = validate_params(tensors, config, path)
-    return Checkpoint(path, params, config, _check_w_mean(w_mean, config, path), sha, "safetensors")
+    extra = {k: v for k, v in meta.items() if k not in ("format", "config")}
+    wm = _check_w_mean(w_mean, config, path)
+    return Checkpoint(path, params, config, wm, sha, "safetensors", extra)
 
 
 def convert_checkpoint(

@@ -41,7 +41,9 @@ def read_pth_torch(path) -> dict[str, np.ndarray]:
     return {k: v.detach().cpu().numpy().copy() for k, v in obj.items()}
 
 
-def export_generator(generator, path, w_mean=None, n_w_mean: int = 1000, seed: int = 0) -> Path:
+def export_generator(
+    generator, path, w_mean=None, n_w_mean: int = 1000, seed: int = 0, metadata=None
+) -> Path:
     """Save a ``networks_torch.Generator`` in our format; ``w_mean`` is computed if not given."""
     from .checkpoint import save_checkpoint
 
@@ -52,7 +54,7 @@ def export_generator(generator, path, w_mean=None, n_w_mean: int = 1000, seed: i
             else generator.compute_w_mean(n_w_mean, seed)
         )
     w_mean = w_mean.detach().cpu().numpy() if isinstance(w_mean, torch.Tensor) else w_mean
-    return save_checkpoint(path, generator.params_numpy(), generator.cfg, w_mean)
+    return save_checkpoint(path, generator.params_numpy(), generator.cfg, w_mean, metadata)
 
 
 def _t(a: np.ndarray | None):

@@ -54,6 +54,16 @@ def test_round_trip_without_torch(tmp_path, params):
     assert header["__metadata__"]["format"] == "kinetic-gan-blender/1"
 
 
+def test_extra_metadata(tmp_path, params):
+    cfg = GeneratorConfig(**CFG)
+    path = save_checkpoint(
+        tmp_path / "m.safetensors", params, cfg, metadata={"step": 1200, "note": "x"}
+    )
+    assert load_checkpoint(path).metadata == {"step": "1200", "note": "x"}
+    with pytest.raises(CheckpointError, match=r"metadata keys \['config'\] are reserved"):
+        save_checkpoint(tmp_path / "n.safetensors", params, cfg, metadata={"config": "{}"})
+
+
 def test_t_size_override(tmp_path, params):
     path = save_checkpoint(tmp_path / "m.safetensors", params, GeneratorConfig(**CFG))
     ck = load_checkpoint(path, t_size=256)
