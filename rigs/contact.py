@@ -29,6 +29,12 @@ def source_leg_length(x: np.ndarray) -> float:
     return float(np.median(np.concatenate(legs)))
 
 
+def source_trunk_length(x: np.ndarray) -> float:
+    return float(
+        np.median(np.linalg.norm(x[:, J["SpineShoulder"]] - x[:, J["SpineBase"]], axis=-1))
+    )
+
+
 def source_ground(x: np.ndarray) -> float:
     """Floor height of the source: a low percentile of the lowest foot joint per frame."""
     feet = x[:, [J["AnkleLeft"], J["FootLeft"], J["AnkleRight"], J["FootRight"]], 2]
@@ -122,12 +128,11 @@ def lock_feet(plan, x, table, refs, root_head, s, g_src, fps):
         if f"thigh.{short}" in plan.preset.roles and f"shin.{short}" in plan.preset.roles
     ]
     src_sk = [skating(x[:, J[f"Ankle{sd}"]], c[:, f], fps) for sd, _, f in sides]
-    before = [skating(pts[:, J[f"Ankle{sd}"]] / s, c[:, f], fps) for sd, _, f in sides]
     report["foot_skate_source"] = float(np.mean(src_sk))
-    report["foot_skate_before"] = float(np.mean(before))
-    if not have:
-        report["foot_skate_after"] = report["foot_skate_before"]
+    if not have:  # no legs on the rig: nothing to lock
         return table, root_head, report
+    before = [skating(pts[:, J[f"Ankle{sd}"]] / s, c[:, f], fps) for sd, _, f in sides]
+    report["foot_skate_before"] = float(np.mean(before))
 
     # root height: the lower contact foot's sole on the ground
     sole = np.full((len(x), 2), np.inf)

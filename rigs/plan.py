@@ -43,6 +43,7 @@ class Plan:
     root: int  # index of the bone that receives the translation
     facing: np.ndarray  # (3,) rest facing of the rig (horizontal, unit)
     leg_length: float  # rig thigh + shin length (armature units)
+    trunk_length: float | None  # SpineBase -> SpineShoulder, only for rigs without legs
     ground: float  # rest z of the lowest foot point
 
     @property
@@ -134,8 +135,9 @@ def make_plan(rest: RigRest, preset: Preset) -> Plan:
         chain = [idx[b] for b in preset.roles[r]]
         if r == "pelvis":
             a, b = points[J["HipRight"]], points[J["HipLeft"]]
-            if not (np.isfinite(a).all() and np.isfinite(b).all()):
-                raise PresetError(f"preset {preset.name!r}: role 'pelvis' needs thigh roles")
+            if not (np.isfinite(a).all() and np.isfinite(b).all()):  # no legs: from the facing
+                a = rest.heads[chain[0]]
+                b = a + np.cross(UP, facing) * rest.lengths[chain[0]]
             pivot = a
         else:
             pivot, b = rest.heads[chain[0]], points[J[role.b]]
@@ -176,6 +178,11 @@ def make_plan(rest: RigRest, preset: Preset) -> Plan:
         h, k, a = (points[J[f"{n}{s}"]] for n in ("Hip", "Knee", "Ankle"))
         if np.isfinite([h, k, a]).all():
             legs.append(np.linalg.norm(k - h) + np.linalg.norm(a - k))
+    trunk = None
+    if not legs:  # an upper-body rig: proportions from the trunk (SpineBase -> SpineShoulder)
+        a, b = points[J["SpineBase"]], points[J["SpineShoulder"]]
+        if np.isfinite([a, b]).all() and np.linalg.norm(b - a) > 0:
+            trunk = float(np.linalg.norm(b - a))
     leg = float(np.mean(legs)) if legs else float(rest.lengths.sum() / 4)
     feet = points[[J[n] for n in ("AnkleLeft", "AnkleRight", "FootLeft", "FootRight")], 2]
     ground = float(np.nanmin(feet)) if np.isfinite(feet).any() else float(rest.heads[:, 2].min())
@@ -190,5 +197,6 @@ def make_plan(rest: RigRest, preset: Preset) -> Plan:
         root,
         facing,
         leg,
+        trunk,
         ground,
     )

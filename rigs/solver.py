@@ -245,7 +245,10 @@ def retarget(
     table, refs = solve_world(plan, x)
 
     src_leg = contact.source_leg_length(x)
-    s = plan.leg_length / src_leg if scale == "auto" else float(scale) * unit
+    ratio = plan.leg_length / src_leg
+    if plan.trunk_length is not None:
+        ratio = plan.trunk_length / contact.source_trunk_length(x)
+    s = ratio if scale == "auto" else float(scale) * unit
     if not np.isfinite(s) or s <= 0:
         raise ValueError(f"scale must be a positive number or 'auto', got {scale!r}")
     g_src = contact.source_ground(x)

@@ -290,3 +290,34 @@ def test_object_transform_of_an_fbx_style_rig(real):
     assert np.allclose(b.root_location, 100.0 * a.root_location, atol=1e-7)
     with pytest.raises(rigs.RigError, match="uniform positive scale"):
         rigs.retarget(x, yup, "ntu25", armature_matrix=np.diag([1.0, 2.0, 1.0, 1.0]))
+
+
+def test_upper_body_rig(real):
+    """A rig without legs: the pelvis still turns with the hips, proportions from the trunk."""
+    x = real[1]
+    rest = rigs.reference_rig().rest()
+    preset = rigs.load_preset("ntu25")
+    for role in [r for r in preset.roles if r.split(".")[0] in ("thigh", "shin", "foot")]:
+        del preset.roles[role]
+    res = rigs.retarget(x, rest, preset)
+    full = rigs.retarget(x, rest, "ntu25", foot_lock=False)
+    assert np.isfinite(res.rotations).all()
+    i = rest.index("Pelvis")
+    assert np.abs(np.sum(res.rotations[:, i] * full.rotations[:, i], -1)).min() > 1 - 1e-6
+    trunk = np.linalg.norm(x[:, J["SpineShoulder"]] - x[:, J["SpineBase"]], axis=-1)
+    ref = rigs.reference_rig()
+    rig_trunk = np.linalg.norm(ref.tails[ref.names.index("Chest")] - ref.heads[0])
+    assert res.report["scale"] == pytest.approx(rig_trunk / np.median(trunk))
+    assert "foot_skate_after" not in res.report
+
+
+def test_real_motion_has_no_flips(real):
+    """Real dance: consecutive quaternions never change sign and no bone turns by ~180° in a
+    frame (what a twist flip looks like)."""
+    rest = _variant("A", 1.0, 4)
+    res = rigs.retarget(real[1], rest, "ntu25")
+    q = res.rotations
+    dots = np.sum(q[1:] * q[:-1], -1)
+    assert (dots >= 0).all()
+    step = np.degrees(2 * np.arccos(np.clip(dots, -1, 1)))
+    assert step.max() < 120.0, step.max()
