@@ -18,7 +18,7 @@ import bpy
 import numpy as np
 
 from .compat.actions import ActionChannels
-from .deps import submodule
+from .deps import rigs
 
 #: Interpolation enum values as ``foreach_set`` wants them.
 INTERPOLATION = {"CONSTANT": 0, "LINEAR": 1, "BEZIER": 2}
@@ -46,7 +46,8 @@ def rest_arrays(obj: bpy.types.Object) -> tuple[list[str], np.ndarray, np.ndarra
 def rig_rest(obj: bpy.types.Object):
     """The armature's rest pose as the solver's :class:`rigs.RigRest`."""
     names, parents, mats = rest_arrays(obj)
-    return submodule("rigs.rest").RigRest.from_arrays(names, parents, mats)
+    lengths = np.array([b.length for b in obj.data.bones], dtype=np.float64)
+    return rigs.RigRest.from_arrays(names, parents, mats, lengths=lengths)
 
 
 def bone_path(bone_name: str, prop: str) -> str:

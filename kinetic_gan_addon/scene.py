@@ -14,7 +14,7 @@ import numpy as np
 
 from . import bridge
 from .compat import actions
-from .deps import submodule
+from .deps import rigs
 
 REFERENCE_TAG = "kinetic_gan_reference"  # object custom property marking the reference rig
 REFERENCE_PRESET = "ntu25"
@@ -129,7 +129,7 @@ def add_reference_rig(
     :param mannequin: also add a skinned mannequin mesh parented to the rig.
     :returns: the armature object; ``obj[REFERENCE_TAG]`` is True.
     """
-    ref = submodule("rigs.skeleton").reference_rig()
+    ref = rigs.reference_rig()
     obj = build_armature(
         context_or_scene, name, ref.names, ref.parents, ref.heads, ref.tails, ref.rolls, location
     )

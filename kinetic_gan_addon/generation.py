@@ -1,0 +1,194 @@
+"""One click of "Generate action": generate → resample → retarget → keyframe, as plain code.
+
+The operator only checks its inputs, calls :func:`generate_actions` and reports; the timings it
+returns are what the status bar shows and what the benchmark measures.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import bpy
+import numpy as np
+
+from . import bridge, mapping, runtime
+from .compat import actions
+from .deps import rigs
+from .scene import apply_motion
+
+
+class GenerationError(Exception):
+    """A user-fixable problem; the message says what to do."""
+
+
+@dataclass
+class GenerationResult:
+    actions: list[bpy.types.Action]
+    results: list  # rigs.RetargetResult per variant
+    joints: np.ndarray  # (N, T, V, 3) the retargeted joints, armature space, scene fps
+    timings: dict = field(default_factory=dict)  # seconds: generate, retarget, keyframe
+    frame_range: tuple[int, int] = (1, 1)
+
+    def summary(self) -> str:
+        ms = {k: 1e3 * v for k, v in self.timings.items()}
+        names = ", ".join(a.name for a in self.actions[:3]) + (
+            " …" if len(self.actions) > 3 else ""
+        )
+        return (
+            f"{names}: {len(self.actions)} action(s), frames {self.frame_range[0]}–"
+            f"{self.frame_range[1]} (generate {ms['generate']:.0f} ms, retarget "
+            f"{ms['retarget']:.0f} ms, keyframe {ms['keyframe']:.0f} ms)"
+        )
+
+
+def slug(text: str) -> str:
+    """``"drink water"`` → ``"drink_water"`` (for action names)."""
+    return re.sub(r"[^0-9A-Za-z]+", "_", text).strip("_").lower() or "action"
+
+
+def action_name(class_name: str, seed: int) -> str:
+    return f"KGAN_{slug(class_name)}_s{seed}"
+
+
+def class_index(generator, class_name: str) -> int:
+    names = list(generator.config.class_names)
+    if class_name in names:
+        return names.index(class_name)
+    lowered = [n.lower() for n in names]
+    if class_name.lower() in lowered:
+        return lowered.index(class_name.lower())
+    shown = ", ".join(repr(n) for n in names[:6]) + (", …" if len(names) > 6 else "")
+    raise GenerationError(
+        f"The model has no action class {class_name!r}: pick one of its classes ({shown})"
+    )
+
+
+def motion_joints(generator, settings, scene_fps: float) -> tuple[np.ndarray, float]:
+    """Generate the settings' variants: (N, T, V, 3) joints at ``scene_fps`` and the source fps."""
+    label = class_index(generator, settings.action_class)
+    seeds = [settings.seed + i for i in range(settings.variants)]
+    out = generator.generate(
+        np.full(len(seeds), label, dtype=np.int64),
+        seeds=seeds,
+        psi=settings.psi,
+        variation=settings.variation,
+    )  # (N, C, T_gen, V)
+    joints = np.asarray(generator.to_joints(out), dtype=np.float64)[:, : settings.frames]
+    src_fps = settings.motion_fps or float(generator.config.fps)
+    resampled = np.stack([bridge.resample_time(j, src_fps, scene_fps) for j in joints])
+    return resampled, src_fps
+
+
+def generate_actions(
+    context,
+    obj: bpy.types.Object,
+    progress: Callable[[int, int], None] | None = None,
+) -> GenerationResult:
+    """Generate ``settings.variants`` actions for the armature ``obj`` from ``scene.kinetic_gan``.
+
+    The first becomes the active action; the others are kept with a fake user (and, like the
+    first, pushed to the NLA when ``push_to_nla`` is on).
+    """
+    settings = context.scene.kinetic_gan
+    scene = context.scene
+    if not settings.action_class:
+        raise GenerationError("No action class chosen: pick one in the 'Action' field")
+    choice = mapping.resolve(context, obj)
+    if not choice.ok:
+        raise GenerationError("; ".join(choice.problems))
+    try:
+        generator = runtime.generator_for(settings, context)
+    except runtime.ModelError as exc:
+        raise GenerationError(str(exc)) from None
+    scene_fps = scene.render.fps / scene.render.fps_base
+
+    t0 = time.perf_counter()
+    try:
+        joints, _ = motion_joints(generator, settings, scene_fps)
+    except ValueError as exc:
+        raise GenerationError(f"The model cannot make this motion: {exc}") from None
+    t1 = time.perf_counter()
+    rest = bridge.rig_rest(obj)
+    results = []
+    try:
+        for j in joints:
+            results.append(
+                rigs.retarget(
+                    j,
+                    rest,
+                    choice.preset,
+                    root_motion=True,
+                    in_place=settings.in_place,
+                    foot_lock=settings.foot_lock,
+                    fps=scene_fps,
+                )
+            )
+    except (rigs.PresetError, rigs.RigError) as exc:
+        raise GenerationError(f"Cannot retarget onto {obj.name!r}: {exc}") from None
+    t2 = time.perf_counter()
+    start = scene.frame_start
+    created = []
+    for i, res in enumerate(results):
+        channels = apply_motion(
+            obj,
+            res,
+            action_name(settings.action_class, settings.seed + i),
+            frame_start=start,
+            joints=joints[i],
+            fps=scene_fps,
+            push_to_nla=settings.push_to_nla,
+            make_active=(i == 0),
+        )
+        created.append(channels.action)
+        if progress is not None:
+            progress(i + 1, len(results))
+    t3 = time.perf_counter()
+    end = start + joints.shape[1] - 1
+    if settings.set_frame_range:
+        scene.frame_end = end
+    return GenerationResult(
+        actions=created,
+        results=results,
+        joints=joints,
+        timings={"generate": t1 - t0, "retarget": t2 - t1, "keyframe": t3 - t2},
+        frame_range=(start, end),
+    )
+
+
+def bake(context, source: bpy.types.Object, target: bpy.types.Object) -> GenerationResult:
+    """Retarget the motion stored on ``source``'s active action onto ``target``."""
+    action = actions.active_action(source)
+    stored = bridge.load_motion(action) if action is not None else None
+    if stored is None:
+        raise GenerationError(
+            f"{source.name!r} has no generated motion: generate an action on it first"
+        )
+    joints, fps = stored
+    choice = mapping.resolve(context, target)
+    if not choice.ok:
+        raise GenerationError("; ".join(choice.problems))
+    settings = context.scene.kinetic_gan
+    t1 = time.perf_counter()
+    res = rigs.retarget(
+        joints,
+        bridge.rig_rest(target),
+        choice.preset,
+        root_motion=True,
+        in_place=settings.in_place,
+        foot_lock=settings.foot_lock,
+        fps=fps,
+    )
+    t2 = time.perf_counter()
+    start = int(action.frame_range[0])
+    channels = apply_motion(target, res, action.name, start, joints=joints, fps=fps)
+    t3 = time.perf_counter()
+    return GenerationResult(
+        actions=[channels.action],
+        results=[res],
+        joints=joints[None],
+        timings={"generate": 0.0, "retarget": t2 - t1, "keyframe": t3 - t2},
+        frame_range=(start, start + len(joints) - 1),
+    )

@@ -1,0 +1,188 @@
+"""Which rig preset drives an armature: edited rows, a chosen preset, or automatic detection.
+
+The mapping editor's rows (``scene.kinetic_gan.mapping``) hold one retargeting *role* each
+(``rigs.ROLE_NAMES``: pelvis, spine, chest, neck, head, clavicle/upper_arm/forearm/hand and
+thigh/shin/foot per side) with the bone chain it drives; ``mapping_root`` is the bone that gets
+the root translation. The rows belong to ``mapping_object``; for any other armature they are
+ignored.
+
+Order of choice in :func:`resolve`: the rows (when made for this armature) → the preset named in
+``settings.preset`` → ``ntu25`` for the reference rig → ``rigs.auto_map``.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import bpy
+
+from . import bridge
+from .deps import rigs
+from .preferences import get_preferences
+from .scene import REFERENCE_PRESET, is_reference_rig
+
+#: Detected mappings below this confidence are not used without the user's confirmation.
+MIN_CONFIDENCE = 0.5
+
+
+class MappingError(Exception):
+    """No usable mapping for the armature; the message says what to do."""
+
+
+@dataclass
+class Mapping:
+    """A preset chosen for one armature, and how it was chosen.
+
+    :param source: ``"edited"``, ``"preset"``, ``"reference"`` or ``"auto"``.
+    :param problems: why it cannot be used as it is (empty = usable).
+    """
+
+    preset: object | None
+    source: str
+    confidence: float = 1.0
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def label(self) -> str:
+        name = self.preset.name if self.preset is not None else "none"
+        return {"edited": f"{name} (edited)", "auto": f"{name} (detected)"}.get(self.source, name)
+
+    @property
+    def ok(self) -> bool:
+        return self.preset is not None and not self.problems
+
+
+def user_presets(context=None) -> dict[str, str]:
+    """Preset files in the user's presets folder: name -> path."""
+    folder = get_preferences(context).presets_folder
+    if not folder or not os.path.isdir(folder):
+        return {}
+    return {p.stem: str(p) for p in sorted(Path(folder).glob("*.json"))}
+
+
+def preset_names(context=None) -> list[str]:
+    return sorted(set(rigs.builtin_presets()) | set(user_presets(context)))
+
+
+def load_named(name: str, context=None):
+    """A preset by built-in name, user-folder name or path; :class:`MappingError` if bad."""
+    ref = user_presets(context).get(name, name)
+    try:
+        return rigs.load_preset(ref)
+    except (rigs.PresetError, OSError) as exc:
+        raise MappingError(f"{exc}: choose another preset or clear the field") from None
+
+
+_detected: dict = {}
+
+
+def detect(obj: bpy.types.Object):
+    """``rigs.auto_map`` on the armature's rest pose (a preset with confidence/unmapped).
+
+    Cached per rest pose, since the panel asks on every redraw.
+    """
+    names, parents, mats = bridge.rest_arrays(obj)
+    key = (tuple(names), parents.tobytes(), mats.round(5).tobytes())
+    if key not in _detected:
+        if len(_detected) > 16:
+            _detected.clear()
+        _detected[key] = rigs.auto_map(names, [int(p) for p in parents], bridge.rig_rest(obj))
+    return copy.deepcopy(_detected[key])
+
+
+def suggest(context, obj: bpy.types.Object):
+    """The preset to start the editor from: the chosen preset, ``ntu25`` for the reference rig,
+    or a detected one. Raises :class:`MappingError` for a bad chosen preset."""
+    settings = context.scene.kinetic_gan
+    if settings.preset:
+        return load_named(settings.preset, context)
+    if is_reference_rig(obj):
+        return rigs.load_preset(REFERENCE_PRESET)
+    return detect(obj)
+
+
+def fill_rows(settings, obj: bpy.types.Object, preset, confidence: float | None = None) -> None:
+    """Show ``preset`` in the mapping editor, for ``obj``."""
+    settings.mapping.clear()
+    for role in rigs.ROLE_NAMES:
+        chain = list(preset.roles.get(role, []))
+        row = settings.mapping.add()
+        row.role = role
+        row.bone = chain[0] if chain else ""
+        row.chain = ", ".join(chain[1:])
+    settings.mapping_root = preset.root or ""
+    settings.mapping_points = json.dumps({k: list(v) for k, v in preset.points.items()})
+    settings.mapping_name = preset.name
+    settings.mapping_object = obj
+    settings.mapping_confidence = preset.confidence if confidence is None else confidence
+    settings.mapping_index = 0
+
+
+def rows_apply_to(settings, obj) -> bool:
+    return len(settings.mapping) > 0 and settings.mapping_object == obj
+
+
+def preset_from_rows(settings):
+    """The mapping editor's rows as a ``rigs.Preset``."""
+    roles = {}
+    for row in settings.mapping:
+        if not row.bone:
+            continue
+        extra = [b.strip() for b in row.chain.split(",") if b.strip()]
+        roles[row.role] = [row.bone, *extra]
+    points = {
+        k: (v[0], float(v[1])) for k, v in json.loads(settings.mapping_points or "{}").items()
+    }
+    return rigs.Preset(
+        name=settings.mapping_name or "edited",
+        roles=roles,
+        root=settings.mapping_root or None,
+        points=points,
+    )
+
+
+def _problems(preset, obj) -> list[str]:
+    if not preset.roles:
+        return ["no bones are mapped: pick bones in the mapping editor or detect the mapping"]
+    try:
+        preset.validate([b.name for b in obj.data.bones])
+    except rigs.PresetError as exc:
+        return [f"{exc}: fix the mapping or choose another preset"]
+    return []
+
+
+def resolve(context, obj: bpy.types.Object) -> Mapping:
+    """The mapping to use for ``obj`` now (never raises for a bad mapping: see ``problems``)."""
+    settings = context.scene.kinetic_gan
+    if rows_apply_to(settings, obj):
+        preset = preset_from_rows(settings)
+        return Mapping(preset, "edited", settings.mapping_confidence, _problems(preset, obj))
+    if settings.preset:
+        try:
+            preset = load_named(settings.preset, context)
+        except MappingError as exc:
+            return Mapping(None, "preset", 0.0, [str(exc)])
+        return Mapping(preset, "preset", 1.0, _problems(preset, obj))
+    if is_reference_rig(obj):
+        preset = rigs.load_preset(REFERENCE_PRESET)
+        return Mapping(preset, "reference", 1.0, _problems(preset, obj))
+    preset = detect(obj)
+    problems = _problems(preset, obj)
+    if preset.confidence < MIN_CONFIDENCE:
+        problems.append(
+            f"no reliable mapping detected for {obj.name!r} (confidence "
+            f"{preset.confidence:.0%}): choose a preset, or press 'Detect' and fix the bones "
+            "in the mapping editor"
+        )
+    return Mapping(preset, "auto", preset.confidence, problems)
+
+
+def save_rows(settings, path: str) -> Path:
+    """Write the editor's rows as a preset file."""
+    preset = preset_from_rows(settings)
+    preset.name = Path(path).stem
+    return preset.save(path)

@@ -1,0 +1,64 @@
+"""Generate action(s) onto the active armature, and pick a new seed."""
+
+from __future__ import annotations
+
+import random
+
+import bpy
+
+from .. import generation, state
+
+
+class KINETIC_GAN_OT_generate_action(bpy.types.Operator):
+    """Generate a motion of the chosen class and put it on the active armature as a new action"""
+
+    bl_idname = "kinetic_gan.generate_action"
+    bl_label = "Generate Action"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        obj = state.active_armature(context)
+        if obj is None:
+            self.report(
+                {"ERROR"},
+                "No armature is active: select an armature, or use 'Add Reference Rig'",
+            )
+            return {"CANCELLED"}
+        wm = context.window_manager
+        total = context.scene.kinetic_gan.variants
+        wm.progress_begin(0, total)
+        try:
+            result = generation.generate_actions(
+                context, obj, progress=lambda done, _total: wm.progress_update(done)
+            )
+        except generation.GenerationError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+        summary = result.summary()
+        context.scene.kinetic_gan.last_report = summary
+        self.report({"INFO"}, summary)
+        screen = context.screen
+        if screen is not None and not bpy.app.background and not screen.is_animation_playing:
+            context.scene.frame_set(result.frame_range[0])
+            bpy.ops.screen.animation_play()
+        return {"FINISHED"}
+
+
+class KINETIC_GAN_OT_new_seed(bpy.types.Operator):
+    """Pick a new random seed"""
+
+    bl_idname = "kinetic_gan.new_seed"
+    bl_label = "New Seed"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        settings = context.scene.kinetic_gan
+        old = settings.seed
+        while settings.seed == old:
+            settings.seed = random.randrange(0, 2**31 - 1)
+        return {"FINISHED"}
+
+
+CLASSES = (KINETIC_GAN_OT_generate_action, KINETIC_GAN_OT_new_seed)

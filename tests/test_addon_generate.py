@@ -1,0 +1,227 @@
+"""The "Generate action" operator and friends, driven through bpy.ops on real armatures.
+
+A small random-weight generator (3 classes, T = 32) is written with model_runtime's own
+``save_checkpoint``; its motions are meaningless but deterministic, which is all these tests need.
+"""
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.bpy
+
+CLASSES = ["walk", "run", "wave"]
+
+
+@pytest.fixture(scope="session")
+def model_path(tmp_path_factory):
+    from kinetic_gan_addon.deps import submodule
+
+    config_mod = submodule("model_runtime.config")
+    arch = submodule("model_runtime.architecture")
+    ckpt = submodule("model_runtime.checkpoint")
+    cfg = config_mod.GeneratorConfig(
+        n_classes=3,
+        latent_dim=16,
+        t_size=32,
+        mlp_dim=2,
+        widths=(32, 16, 16, 8, 8),
+        class_names=CLASSES,
+        fps=30.0,
+        norm_min=[-0.4, -0.4, 0.0],
+        norm_max=[0.4, 0.4, 1.8],
+        dataset="test",
+    )
+    rng = np.random.default_rng(0)
+    params = {}
+    for key, shape in arch.generator_param_shapes(cfg).items():
+        if key.endswith("num_batches_tracked"):
+            params[key] = np.zeros(shape, dtype=np.int64)
+        elif key.endswith("running_var"):
+            params[key] = rng.uniform(0.5, 1.5, shape).astype(np.float32)
+        else:
+            params[key] = rng.normal(scale=0.3, size=shape).astype(np.float32)
+    path = tmp_path_factory.mktemp("models") / "tiny.safetensors"
+    ckpt.save_checkpoint(path, params, cfg)
+    return path
+
+
+@pytest.fixture
+def addon(bpy_factory, model_path):
+    """The add-on enabled by name (so its preferences exist), numpy backend, the tiny model."""
+    import addon_utils
+
+    from kinetic_gan_addon import runtime
+
+    addon_utils.enable("kinetic_gan_addon", default_set=True, handle_error=None)
+    try:
+        prefs = bpy_factory.context.preferences.addons["kinetic_gan_addon"].preferences
+        prefs.backend = "numpy"
+        s = bpy_factory.context.scene.kinetic_gan
+        s.model_source = "FILE"
+        s.model_path = str(model_path)
+        s.action_class = "walk"
+        s.seed = 42
+        s.frames = 32
+        yield bpy_factory
+    finally:
+        runtime.clear_cache()
+        addon_utils.disable("kinetic_gan_addon", default_set=True)
+
+
+@pytest.fixture
+def rigify(bpy_factory):
+    import addon_utils
+
+    addon_utils.enable("rigify", default_set=True)
+    try:
+        yield
+    finally:
+        addon_utils.disable("rigify", default_set=True)
+
+
+def _reference(bpy):
+    bpy.ops.kinetic_gan.add_reference_rig()
+    return bpy.context.active_object
+
+
+def _metarig(bpy):
+    bpy.ops.object.armature_human_metarig_add()
+    return bpy.context.active_object
+
+
+def _expected(bpy, rig, preset):
+    """What the solver returns for the current settings, computed outside the operator."""
+    from kinetic_gan_addon import bridge, generation, runtime
+    from kinetic_gan_addon.deps import rigs
+
+    s = bpy.context.scene.kinetic_gan
+    g = runtime.generator_for(s)
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    joints, _ = generation.motion_joints(g, s, fps)
+    rest = bridge.rig_rest(rig)
+    res = [
+        rigs.retarget(j, rest, preset, in_place=s.in_place, foot_lock=s.foot_lock, fps=fps)
+        for j in joints
+    ]
+    return joints, res
+
+
+def _curves(rig, action=None):
+    from kinetic_gan_addon import bridge
+    from kinetic_gan_addon.compat import actions
+
+    return bridge.curve_values(actions.action_fcurves(rig, action))
+
+
+def _assert_keys_equal(rig, res, action=None):
+    from kinetic_gan_addon import bridge
+
+    values = _curves(rig, action)
+    assert len(values) == 4 * len(res.bones) + 3
+    for b, bone in enumerate(res.bones):
+        for i in range(4):
+            co = values[(bridge.bone_path(bone, "rotation_quaternion"), i)]
+            assert np.isfinite(co).all()
+            assert np.allclose(co[:, 1], res.rotations[:, b, i], atol=1e-6)
+    for i in range(3):
+        co = values[(bridge.bone_path(res.root_bone, "location"), i)]
+        assert np.allclose(co[:, 1], res.root_location[:, i], atol=1e-5)
+
+
+def test_generate_on_reference_rig(addon):
+    bpy = addon
+    rig = _reference(bpy)
+    assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
+    action = rig.animation_data.action
+    assert action.name == "KGAN_walk_s42"
+    # 32 frames at 30 fps resampled to the scene's 24 fps: 31 * 24 / 30 + 1 = 25.8 -> 26 keys
+    assert tuple(action.frame_range) == (1.0, 26.0)
+    assert bpy.context.scene.frame_end == 26
+    _, (res,) = _expected(bpy, rig, "ntu25")
+    assert sorted(res.bones) == sorted(b.name for b in rig.data.bones)
+    _assert_keys_equal(rig, res)
+    assert "KGAN_walk_s42" in bpy.context.scene.kinetic_gan.last_report
+
+
+def test_generate_on_rigify_metarig(addon, rigify):
+    bpy = addon
+    rig = _metarig(bpy)
+    assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
+    from kinetic_gan_addon import mapping
+
+    choice = mapping.resolve(bpy.context, rig)
+    assert choice.ok and choice.source == "auto"
+    _, (res,) = _expected(bpy, rig, choice.preset)
+    assert rig.animation_data.action.name == "KGAN_walk_s42"
+    assert tuple(rig.animation_data.action.frame_range) == (1.0, 26.0)
+    _assert_keys_equal(rig, res)
+
+
+def test_running_twice_makes_a_second_action(addon):
+    bpy = addon
+    rig = _reference(bpy)
+    bpy.ops.kinetic_gan.generate_action()
+    first = rig.animation_data.action
+    bpy.ops.kinetic_gan.generate_action()
+    second = rig.animation_data.action
+    assert first != second and second.name == "KGAN_walk_s42.001"
+    assert {"KGAN_walk_s42", "KGAN_walk_s42.001"} <= set(bpy.data.actions.keys())
+
+
+def test_undo_restores_the_previous_action(addon):
+    bpy = addon
+    rig = _reference(bpy)
+    bpy.context.scene.kinetic_gan.seed = 1
+    bpy.ops.kinetic_gan.generate_action()
+    bpy.ops.ed.undo_push(message="before")
+    bpy.context.scene.kinetic_gan.seed = 2
+    # undo=True: push an undo step as a click in the UI does (bl_options has 'UNDO')
+    assert bpy.ops.kinetic_gan.generate_action("EXEC_DEFAULT", True) == {"FINISHED"}
+    assert bpy.data.objects[rig.name].animation_data.action.name == "KGAN_walk_s2"
+    assert bpy.ops.ed.undo() == {"FINISHED"}
+    rig = bpy.data.objects["KGAN_Reference"]  # undo reloads the data: fetch again
+    assert rig.animation_data.action.name == "KGAN_walk_s1"
+    assert "KGAN_walk_s2" not in bpy.data.actions
+    assert bpy.context.scene.kinetic_gan.seed == 1
+
+
+def test_variants_make_one_action_each(addon):
+    bpy = addon
+    rig = _reference(bpy)
+    s = bpy.context.scene.kinetic_gan
+    s.variants = 3
+    s.push_to_nla = True
+    bpy.ops.kinetic_gan.generate_action()
+    names = ["KGAN_walk_s42", "KGAN_walk_s43", "KGAN_walk_s44"]
+    assert rig.animation_data.action.name == names[0]
+    assert all(bpy.data.actions[n].use_fake_user for n in names[1:])
+    assert [t.strips[0].action.name for t in rig.animation_data.nla_tracks] == names
+    _, results = _expected(bpy, rig, "ntu25")
+    for name, res in zip(names, results, strict=True):
+        _assert_keys_equal(rig, res, bpy.data.actions[name])
+    assert not np.allclose(results[0].rotations, results[1].rotations)
+
+
+def test_in_place_keeps_the_root_over_one_spot(addon):
+    from kinetic_gan_addon import bridge
+
+    bpy = addon
+    rig = _reference(bpy)
+    s = bpy.context.scene.kinetic_gan
+    path = bridge.bone_path("Pelvis", "location")
+    runs = {}
+    for in_place, foot_lock in ((False, True), (True, True), (False, False)):
+        # each run's keys equal the solver's output for that run's options
+        s.in_place, s.foot_lock = in_place, foot_lock
+        bpy.ops.kinetic_gan.generate_action()
+        values = _curves(rig)
+        runs[in_place, foot_lock] = np.stack([values[(path, i)][:, 1] for i in range(3)], -1)
+        _, (res,) = _expected(bpy, rig, "ntu25")
+        _assert_keys_equal(rig, res)
+    # in place: the root's armature-space horizontal position stays put (Pelvis points up, so
+    # its local X and Z are horizontal)
+    rest = rig.data.bones["Pelvis"].matrix_local.to_3x3()
+    moved = np.array(runs[True, True]) @ np.array(rest).T
+    assert np.ptp(moved[:, :2], axis=0).max() < 1e-6
+    free = np.array(runs[False, True]) @ np.array(rest).T
+    assert np.ptp(free[:, :2], axis=0).max() > 1e-3

@@ -1,0 +1,144 @@
+"""Registration, preferences, and the logic behind the panel (every state it shows)."""
+# ruff: noqa: F811  (the shared fixtures are imported from test_addon_generate)
+
+import pytest
+from test_addon_generate import _metarig, _reference, addon, model_path, rigify  # noqa: F401
+
+pytestmark = pytest.mark.bpy
+
+
+def test_register_unregister_twice(bpy_factory):
+    import kinetic_gan_addon
+
+    bpy = bpy_factory
+    for _ in range(2):
+        kinetic_gan_addon.register()
+        try:
+            assert hasattr(bpy.types.Scene, "kinetic_gan")
+            assert bpy.context.scene.kinetic_gan.psi == pytest.approx(0.95)
+            assert hasattr(bpy.types, "KINETIC_GAN_OT_generate_action")
+            assert hasattr(bpy.types, "VIEW3D_PT_kinetic_gan")
+        finally:
+            kinetic_gan_addon.unregister()
+        assert not hasattr(bpy.types.Scene, "kinetic_gan")
+        assert not hasattr(bpy.types, "KINETIC_GAN_OT_generate_action")
+        assert not hasattr(bpy.types, "VIEW3D_PT_kinetic_gan")
+
+
+def test_preferences_are_keyed_on_the_package(addon, tmp_path):
+    from kinetic_gan_addon import preferences
+
+    assert preferences.KINETIC_GAN_AddonPreferences.bl_idname == "kinetic_gan_addon"
+    stored = addon.context.preferences.addons["kinetic_gan_addon"].preferences
+    stored.models_folder = str(tmp_path)
+    prefs = preferences.get_preferences(addon.context)
+    assert (prefs.backend, prefs.device, prefs.models_folder) == ("numpy", "cpu", str(tmp_path))
+
+
+def test_preferences_default_when_registered_directly(bpy_factory):
+    import kinetic_gan_addon
+    from kinetic_gan_addon import preferences
+
+    kinetic_gan_addon.register()
+    try:
+        prefs = preferences.get_preferences(bpy_factory.context)
+        assert (prefs.backend, prefs.device, prefs.models_folder) == ("auto", "cpu", "")
+    finally:
+        kinetic_gan_addon.unregister()
+
+
+def test_models_folder_lists_checkpoints(addon, tmp_path, model_path):
+    import shutil
+
+    from kinetic_gan_addon import state
+
+    bpy = addon
+    shutil.copy(model_path, tmp_path / "mine.safetensors")
+    (tmp_path / "readme.txt").write_text("not a model")
+    bpy.context.preferences.addons["kinetic_gan_addon"].preferences.models_folder = str(tmp_path)
+    s = bpy.context.scene.kinetic_gan
+    s.model_source = "LIBRARY"
+    s.model_library = "mine.safetensors"
+    st = state.model_state(bpy.context)
+    assert st.ok and st.class_names == ["walk", "run", "wave"]
+
+
+def test_state_no_armature(addon):
+    from kinetic_gan_addon import state
+
+    st = state.panel_state(addon.context)
+    assert st.target == state.NO_ARMATURE and not st.can_generate
+    assert st.model.ok and st.model.class_names == ["walk", "run", "wave"]
+    assert "Select an armature, or add the reference rig" in st.messages
+
+
+def test_state_valid_mapping_on_reference_rig(addon):
+    from kinetic_gan_addon import state
+
+    rig = _reference(addon)
+    st = state.panel_state(addon.context)
+    assert st.target == state.MAPPED and st.is_reference and st.armature_name == rig.name
+    assert st.mapping_label == "ntu25" and st.confidence == 1.0
+    assert st.can_generate and st.messages == []
+    assert not st.can_export_bvh  # no action yet
+
+
+def test_state_valid_mapping_detected_on_metarig(addon, rigify):
+    from kinetic_gan_addon import state
+
+    _metarig(addon)
+    st = state.panel_state(addon.context)
+    assert st.target == state.MAPPED and not st.is_reference
+    assert st.mapping_label.endswith("(detected)") and st.confidence >= 0.5
+    assert st.can_generate
+
+
+def test_state_armature_without_mapping(addon):
+    from kinetic_gan_addon import scene, state
+
+    bpy = addon
+    rig = scene.build_armature(
+        bpy.context, "Tail", ["a", "b"], [-1, 0], [[0, 0, 0], [0, 0, 1]], [[0, 0, 1], [0, 0, 2]]
+    )
+    bpy.context.view_layer.objects.active = rig
+    st = state.panel_state(bpy.context)
+    assert st.target == state.NO_MAPPING and not st.can_generate
+    assert any("choose a preset" in m for m in st.messages)
+
+
+def test_state_unreadable_model(addon, tmp_path):
+    from kinetic_gan_addon import state
+
+    bpy = addon
+    _reference(bpy)
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(b"\0" * 16)
+    bpy.context.scene.kinetic_gan.model_path = str(bad)
+    st = state.panel_state(bpy.context)
+    assert not st.model.ok and "Cannot read model 'bad.safetensors'" in st.model.message
+    assert st.target == state.MAPPED and not st.can_generate
+    assert st.model.message in st.messages
+
+
+def test_state_unknown_class(addon):
+    from kinetic_gan_addon import state
+
+    _reference(addon)
+    addon.context.scene.kinetic_gan.action_class = "fly"
+    st = state.panel_state(addon.context)
+    assert not st.can_generate and any("'fly'" in m for m in st.messages)
+
+
+def test_class_search_lists_the_model_classes(addon):
+    from kinetic_gan_addon import properties
+
+    s = addon.context.scene.kinetic_gan
+    assert properties._search_classes(s, addon.context, "") == ["walk", "run", "wave"]
+    assert properties._search_classes(s, addon.context, "W") == ["walk", "wave"]
+
+
+def test_new_seed_changes_the_seed(addon):
+    s = addon.context.scene.kinetic_gan
+    before = s.seed
+    assert addon.ops.kinetic_gan.new_seed() == {"FINISHED"}
+    assert s.seed != before
