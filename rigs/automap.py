@@ -9,7 +9,8 @@
 2. Topology fixes the trunk: the pelvis is the common ancestor of both thighs and the head, the
    chest is where the clavicles hang, the bones between are split into spine and chest, those
    between chest and head are the neck. A limb bone whose name is unknown is taken as the child
-   of the previous limb bone with the largest sub-tree.
+   of the previous limb bone with the largest sub-tree. Bones named ``twist`` that hang from a
+   limb bone share its twist (half for upper arm and thigh, all for forearm and calf).
 """
 
 from __future__ import annotations
@@ -206,6 +207,12 @@ def auto_map(bone_names, parents, rest=None) -> Preset:
                 tip = _finger_tip(hand[-1], par, info, keys, depth)
                 if tip is not None:
                     points[joint] = (names[tip], 1.0)
+    twist = {}  # twist bones hanging from a limb bone (UE5's upperarm_twist_01_l)
+    owner = {b: r for r, chain in roles.items() for b in chain}
+    for i, (side, _, core) in enumerate(info):
+        if allowed[i] and side and "twist" in core and i not in owner and par[i] in owner:
+            role = owner[par[i]]
+            twist[names[i]] = (role, 0.5 if role.split(".")[0] in ("upper_arm", "thigh") else 1.0)
     unmapped = [r for r in ROLES if r not in roles]
     root = names[pelvis] if pelvis is not None else None
     return Preset(
@@ -214,6 +221,7 @@ def auto_map(bone_names, parents, rest=None) -> Preset:
         roles=preset_roles,
         root=root,
         points=points,
+        twist=twist,
         confidence=round(sum(score.values()) / len(ROLES), 3),
         unmapped=unmapped,
     )

@@ -45,6 +45,7 @@ class Plan:
     leg_length: float  # rig thigh + shin length (armature units)
     trunk_length: float | None  # SpineBase -> SpineShoulder, only for rigs without legs
     ground: float  # rest z of the lowest foot point
+    twist_slots: list  # (slot, role name, fraction) of the twist bones outside the chains
 
     @property
     def by_name(self) -> dict[str, RolePlan]:
@@ -123,6 +124,8 @@ def make_plan(rest: RigRest, preset: Preset) -> Plan:
     depth = {i: d for d, i in enumerate(rest.order())}
     present = sorted(preset.roles, key=lambda r: depth[idx[preset.roles[r][0]]])
     mapped = {idx[b]: None for r in present for b in preset.roles[r]}
+    twist = {idx[b]: spec for b, spec in preset.twist.items() if b in idx and idx[b] not in mapped}
+    mapped.update({b: None for b in twist})
     slot_of = {b: s + 1 for s, b in enumerate(mapped)}
     bone_slot = np.zeros(len(rest.names), dtype=np.int64)
     for i in rest.order():  # unmapped bones follow their nearest mapped ancestor
@@ -199,4 +202,5 @@ def make_plan(rest: RigRest, preset: Preset) -> Plan:
         leg,
         trunk,
         ground,
+        [(slot_of[b], role, frac) for b, (role, frac) in twist.items()],
     )

@@ -21,6 +21,7 @@ _KEYS = {
     "root",
     "roles",
     "points",
+    "twist",
     "hierarchy",
 }
 _EXTRA_KEYS = {"ntu_joints", "ntu_parents", "bones"}  # ntu25.json also holds the reference rig
@@ -38,6 +39,9 @@ class Preset:
     :param root: the bone that receives the root translation (``pose_bone.location``).
     :param points: optional NTU joint -> ``(bone, fraction)`` rest point on the rig (0 = head,
         1 = tail); the joints not given are taken from the chains (docs/RIGS.md).
+    :param twist: optional twist bones outside the chains (children of a limb bone, e.g. UE5's
+        ``upperarm_twist_01_l``): bone -> ``(role, fraction)``; the bone takes the role's
+        rotation with only ``fraction`` of its twist relative to the role's parent.
     :param hierarchy: optional bone -> parent of the whole rig, for documentation and tests.
     :param confidence: 1.0 for a hand-made preset, auto_map's score otherwise.
     :param unmapped: roles auto_map could not place.
@@ -47,6 +51,7 @@ class Preset:
     roles: dict[str, list[str]]
     root: str | None = None
     points: dict[str, tuple[str, float]] = field(default_factory=dict)
+    twist: dict[str, tuple[str, float]] = field(default_factory=dict)
     label: str = ""
     description: str = ""
     hierarchy: dict[str, str | None] | None = None
@@ -57,8 +62,8 @@ class Preset:
     def bones(self) -> list[str]:
         """Every bone the rig must have: the roles' chains and the root.
 
-        ``points`` may name bones a rig lacks (e.g. fingers): those points fall back to the
-        chain-derived ones.
+        ``points`` and ``twist`` may name bones a rig lacks (e.g. fingers, twist bones): those
+        points fall back to the chain-derived ones, those twist bones are skipped.
         """
         out = [b for chain in self.roles.values() for b in chain]
         if self.root:
@@ -75,6 +80,8 @@ class Preset:
         d["roles"] = {k: list(v) for k, v in self.roles.items()}
         if self.points:
             d["points"] = {k: [b, float(f)] for k, (b, f) in self.points.items()}
+        if self.twist:
+            d["twist"] = {k: [r, float(f)] for k, (r, f) in self.twist.items()}
         if self.hierarchy:
             d["hierarchy"] = dict(self.hierarchy)
         return d
@@ -200,6 +207,12 @@ def parse_preset(text: str, where: str = "<preset>") -> Preset:
                 f'"{joint}"',
             )
         points[joint] = (spec[0], float(spec[1]))
+    twist = {}
+    for bone, spec in (doc.get("twist") or {}).items():
+        ok = isinstance(spec, list) and len(spec) == 2 and spec[0] in out_roles
+        if not ok or not isinstance(spec[1], int | float):
+            fail(f"twist.{bone}: must be [role, fraction] with a role of this preset", f'"{bone}"')
+        twist[bone] = (spec[0], float(spec[1]))
     root = doc.get("root")
     if root is not None and not isinstance(root, str):
         fail("field 'root' must be a bone name or null", '"root"')
@@ -212,6 +225,7 @@ def parse_preset(text: str, where: str = "<preset>") -> Preset:
         roles=out_roles,
         root=root,
         points=points,
+        twist=twist,
         label=str(doc.get("label", "")),
         description=str(doc.get("description", "")),
         hierarchy=hierarchy,

@@ -145,6 +145,12 @@ def solve_world(plan: Plan, x: np.ndarray) -> tuple[np.ndarray, dict]:
         if rp.name.startswith("forearm."):
             dr = _hand_twist(plan, rp, x, d, dr)
         distribute(rp, parent_d, dr, table)
+    by_name = plan.by_name
+    for slot, role, frac in plan.twist_slots:
+        rp = by_name[role]
+        last = table[:, rp.slots[-1]]
+        tau = twist_angle(np.swapaxes(table[:, rp.parent_slot], -1, -2) @ last, rp.rest_dir)
+        table[:, slot] = last @ axis_angle_matrix(rp.rest_dir, -(1 - frac) * tau)
     return table, refs
 
 

@@ -191,3 +191,28 @@ def test_shipped_preset_retargets_exactly(name):
         assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-3, (name, rp.name)
     auto = rigs.auto_map(rest.names, rest.parents, rest)
     assert auto.roles == preset.roles
+
+
+def test_twist_bones_share_the_limb_twist(shared_dir):
+    """UE5's twist bones: same direction as their limb, a set share of its twist, and the
+    mapping auto_map proposes is the shipped one."""
+    cmu = pytest.importorskip("model_runtime.data.cmu")
+    x = cmu.clip_to_ntu25(shared_dir / "data/cmu_daz_bvh/bvh/05/05_02.bvh.xz", 120.0, 30.0)[2:150]
+    preset = rigs.load_preset("ue5_manny")
+    rest = rig_for(preset)
+    assert rigs.auto_map(rest.names, rest.parents, rest).twist == preset.twist
+    res = rigs.retarget(x, rest, preset, foot_lock=False)
+    world = res.world_rotations
+    plan = rigs.retarget_plan(rest, preset)
+    largest = 0.0
+    for bone, (role, frac) in preset.twist.items():
+        rp = plan.by_name[role]
+        limb, tw = world[:, rp.chain[-1]], world[:, rest.index(bone)]
+        axis = rp.rest_dir
+        assert np.allclose(tw @ axis, limb @ axis, atol=1e-9)  # same direction
+        parent = np.swapaxes(world[:, rest.parents[rp.chain[0]]], -1, -2)
+        full = rigs.linalg.twist_angle(parent @ limb, axis)
+        part = rigs.linalg.twist_angle(parent @ tw, axis)
+        assert np.allclose(part, frac * full, atol=1e-6), bone
+        largest = max(largest, np.abs(full).max())
+    assert largest > 0.3  # the test motion does twist the limbs
