@@ -42,6 +42,6 @@ result["disabled"] = registered()
 bpy.ops.preferences.addon_enable(module=MODULE)
 result["reenabled"] = registered()
 # Leave nothing registered: bpy 4.5 hangs at exit while classes are registered.
-addon_utils.disable(MODULE)
+addon_utils.disable(MODULE, default_set=True)
 result["final"] = registered()
 print("RESULT " + json.dumps(result))
