@@ -121,27 +121,29 @@ def write_clip_data(
     """Write the clip's label files into ``stage``; returns their names."""
     w, h = spec.resolution
     names = []
-    files.write_json(stage / "labels.json", labels(item, spec, info, views, character, engine))
+    files.write_json(
+        stage / "labels.json", labels(item, spec, info, views, character, engine), False
+    )
     names.append("labels.json")
-    files.write_npy(stage / "joints3d.npy", joints.astype(np.float32))
+    files.write_npy(stage / "joints3d.npy", joints.astype(np.float32), False)
     names.append("joints3d.npy")
     if rig_joints is not None:
-        files.write_npy(stage / "rig_joints3d.npy", rig_joints.astype(np.float32))
+        files.write_npy(stage / "rig_joints3d.npy", rig_joints.astype(np.float32), False)
         names.append("rig_joints3d.npy")
     for view in views:
         uv, in_frame, _ = project(joints, view.K, view.extrinsic, w, h)
         c = f"C{view.camera.index:03d}"
-        files.write_npy(stage / f"joints2d_{c}.npy", uv.astype(np.float32))
-        files.write_npy(stage / f"joints2d_{c}_inframe.npy", in_frame)
+        files.write_npy(stage / f"joints2d_{c}.npy", uv.astype(np.float32), False)
+        files.write_npy(stage / f"joints2d_{c}_inframe.npy", in_frame, False)
         names += [f"joints2d_{c}.npy", f"joints2d_{c}_inframe.npy"]
         if rig_joints is not None:
             ruv, rin, _ = project(rig_joints, view.K, view.extrinsic, w, h)
-            files.write_npy(stage / f"rig_joints2d_{c}.npy", ruv.astype(np.float32))
-            files.write_npy(stage / f"rig_joints2d_{c}_inframe.npy", rin)
+            files.write_npy(stage / f"rig_joints2d_{c}.npy", ruv.astype(np.float32), False)
+            files.write_npy(stage / f"rig_joints2d_{c}_inframe.npy", rin, False)
             names += [f"rig_joints2d_{c}.npy", f"rig_joints2d_{c}_inframe.npy"]
         if spec.skeleton:
             fname = f"{view.name}.skeleton"
             text = skeleton_text(joints, view, uv, in_frame, fname)
-            files.write_bytes(stage / fname, text.encode("ascii"))
+            files.write_bytes(stage / fname, text.encode("ascii"), False)
             names.append(fname)
     return names

@@ -63,14 +63,19 @@ def fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
-def write_bytes(path: Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (temporary name, fsync, rename)."""
+def write_bytes(path: Path, data: bytes, sync: bool = True) -> Path:
+    """Write ``data`` to ``path`` atomically (temporary name, fsync, rename).
+
+    :param sync: fsync before the rename; False for files in a staging folder, which
+        :func:`move_into_place` syncs once when it moves them to their final place.
+    """
     path = Path(path)
     tmp = temp_path(path)
     with open(tmp, "wb") as fh:
         fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
+        if sync:
+            fh.flush()
+            os.fsync(fh.fileno())
     os.replace(tmp, path)
     return path
 
@@ -88,14 +93,14 @@ def json_bytes(obj) -> bytes:
     return (json.dumps(obj, indent=2, sort_keys=True, ensure_ascii=False) + "\n").encode("utf-8")
 
 
-def write_json(path: Path, obj) -> Path:
-    return write_bytes(path, json_bytes(obj))
+def write_json(path: Path, obj, sync: bool = True) -> Path:
+    return write_bytes(path, json_bytes(obj), sync)
 
 
-def write_npy(path: Path, array: np.ndarray) -> Path:
+def write_npy(path: Path, array: np.ndarray, sync: bool = True) -> Path:
     buf = io.BytesIO()
     np.save(buf, np.ascontiguousarray(array), allow_pickle=False)
-    return write_bytes(path, buf.getvalue())
+    return write_bytes(path, buf.getvalue(), sync)
 
 
 def sha256(path: Path) -> str:

@@ -97,7 +97,7 @@ def render_clip(
             still.unlink()
             from . import png
 
-            png.write(stage_dir / PREVIEW, image)
+            files.write_bytes(stage_dir / PREVIEW, png.encode(image), sync=False)
             names.append(PREVIEW)
         rel = names + [p.relative_to(stage_dir).as_posix() for p in rendered]
         return _commit(stage_dir, final, out_dir, rel)
