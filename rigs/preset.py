@@ -113,6 +113,15 @@ class Preset:
                     dups.append(f"{b} ({seen[b]}, {role})")
                 seen[b] = role
         problems = []
+        bad_roles = [r for r in self.roles if r not in ROLES]
+        if bad_roles:
+            problems.append(f"unknown roles: {', '.join(bad_roles)} (known: {', '.join(ROLES)})")
+        bad_joints = [j for j in self.points if j not in NTU_JOINTS]
+        if bad_joints:
+            problems.append(f"points name unknown NTU joints: {', '.join(bad_joints)}")
+        bad_twist = [b for b, (r, _) in self.twist.items() if r not in self.roles]
+        if bad_twist:
+            problems.append(f"twist bones whose role is not mapped: {', '.join(bad_twist)}")
         if missing:
             problems.append(f"bones not in the rig: {', '.join(missing)}")
         if dups:

@@ -216,3 +216,12 @@ def test_twist_bones_share_the_limb_twist(shared_dir):
         assert np.allclose(part, frac * full, atol=1e-6), bone
         largest = max(largest, np.abs(full).max())
     assert largest > 0.3  # the test motion does twist the limbs
+
+
+def test_preset_built_in_code_is_checked_too():
+    rest = rigs.reference_rig().rest()
+    preset = rigs.Preset(
+        name="code", roles={"head": ["Head"], "tail": ["Neck"]}, points={"Nose": ("Head", 1.0)}
+    )
+    with pytest.raises(rigs.PresetError, match="unknown roles: tail.*unknown NTU joints: Nose"):
+        rigs.retarget(synthetic_motion(5)[0], rest, preset)
