@@ -31,9 +31,14 @@ from .spec import SpecError
 
 #: Retries of a clip whose worker process died (Ray's ``max_retries``).
 MAX_RETRIES = 3
-# A private cluster (no --address) serves only this process: keep every Ray server on loopback
-# and send no usage statistics. Ray reads these when it is first imported.
-PRIVATE_CLUSTER_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
+# A private cluster (no --address) serves only this process: keep every Ray server on loopback,
+# send no usage statistics, and render at the command's own priority (Ray's default lowers its
+# workers' priority by 15, which starves them on a shared machine). Ray reads these at start.
+PRIVATE_CLUSTER_ENV = {
+    "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
+    "RAY_USAGE_STATS_ENABLED": "0",
+    "RAY_worker_niceness": "0",
+}
 
 
 # -- the worker side --------------------------------------------------------------------------
