@@ -105,7 +105,17 @@ def _ref(rp: RolePlan, x: np.ndarray, d: np.ndarray, parent_d: np.ndarray) -> np
     else:
         phi_fill = np.zeros(len(x))
     phi = phi_fill + w * wrap_angle(phi_obs - phi_fill)
-    return mvt(axis_angle_matrix(axis, phi), base)
+    return mvt(axis_angle_matrix(axis, _smooth(np.unwrap(phi))), base)
+
+
+def _smooth(a: np.ndarray) -> np.ndarray:
+    """Light temporal smoothing (1-2-1 kernel, edges kept): the limb plane is noisy at small
+    bends (and in generated motion)."""
+    if len(a) < 3:
+        return a
+    out = a.copy()
+    out[1:-1] = 0.25 * a[:-2] + 0.5 * a[1:-1] + 0.25 * a[2:]
+    return out
 
 
 def _hand_twist(plan: Plan, rp: RolePlan, x: np.ndarray, d: np.ndarray, dr: np.ndarray):
