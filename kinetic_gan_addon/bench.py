@@ -71,6 +71,8 @@ def bench_keyframing(frames_list=(64, 1024), repeat=3) -> list[dict]:
             bridge.write_bone_keys(ch, names, rot, 1, names[0], loc)
             actions.assign_action(rig, ch)
             best["bulk"] = min(best["bulk"], time.perf_counter() - t0)
+            if np.isfinite(best["keyframe_insert"]) and frames > 256:
+                continue  # seconds per run: once is enough
             _clear_animation(rig)
             t0 = time.perf_counter()
             keyframe_insert_motion(context.scene, rig, names, rot, 1, names[0], loc)
@@ -111,7 +113,34 @@ def bench_latency(model="default", frames=64, repeat=5, backend="numpy") -> dict
     out["total_ms"] = sum(out.values())
     out["frames"] = frames
     out["backend"] = backend
+    out["operator_ms"] = _operator_ms(context, rig, model, frames, repeat)
     return out
+
+
+def _operator_ms(context, rig, model, frames, repeat) -> float:
+    """Best time of the whole ``generate_action`` work (mapping, generate, retarget, keys),
+    with the add-on enabled and its backend preference set to numpy."""
+    import addon_utils
+
+    from . import generation
+
+    addon_utils.enable(__package__, default_set=True, handle_error=None)
+    try:
+        context.preferences.addons[__package__].preferences.backend = "numpy"
+        s = context.scene.kinetic_gan
+        s.model_source, s.model_path, s.frames = "FILE", model, frames
+        if model == "default":
+            s.model_source = "DEFAULT"
+        s.action_class = runtime.generator_for(s, context).classes[0]
+        best = np.inf
+        for i in range(repeat):
+            s.seed = i
+            t0 = time.perf_counter()
+            generation.generate_actions(context, rig)
+            best = min(best, time.perf_counter() - t0)
+        return 1e3 * best
+    finally:
+        addon_utils.disable(__package__, default_set=True)
 
 
 def main(argv=None):
@@ -134,7 +163,8 @@ def main(argv=None):
         print(
             f"click latency ({lat['frames']} frames, {lat['backend']}): generate "
             f"{lat['generate_ms']:.1f} ms, retarget {lat['retarget_ms']:.1f} ms, keyframe "
-            f"{lat['keyframe_ms']:.1f} ms, total {lat['total_ms']:.1f} ms"
+            f"{lat['keyframe_ms']:.1f} ms, total {lat['total_ms']:.1f} ms; whole operator "
+            f"{lat['operator_ms']:.1f} ms"
         )
 
 

@@ -6,6 +6,7 @@ messages. Failures are cached too, so a panel redraw never retries a broken file
 
 from __future__ import annotations
 
+import inspect
 import os
 from collections import OrderedDict
 from pathlib import Path
@@ -70,8 +71,11 @@ def load(location: str, backend: str = "auto", device: str = "cpu", t_size: int 
         _cache.move_to_end(key)
         value = _cache[key]
     else:
+        kwargs = {"backend": backend, "t_size": t_size}
+        if "device" in inspect.signature(model_runtime.load_generator).parameters:
+            kwargs["device"] = device  # honoured by runtimes that place the torch model
         try:
-            value = model_runtime.load_generator(location, backend=backend, t_size=t_size)
+            value = model_runtime.load_generator(location, **kwargs)
         except (OSError, ValueError, KeyError, RuntimeError, ImportError) as exc:
             value = ModelError(f"Cannot read model {Path(location).name!r}: {exc}")
         _cache[key] = value
