@@ -137,8 +137,8 @@ def lock_feet(plan, x, table, refs, root_head, s, g_src, fps):
     # root height: the lower contact foot's sole on the ground
     sole = np.full((len(x), 2), np.inf)
     for side, _, f in have:
-        a_rest = plan.points[J[f"Ankle{side}"], 2] - plan.ground
-        toe_rest = plan.points[J[f"Foot{side}"], 2] - plan.ground
+        a_rest = plan.points[J[f"Ankle{side}"], 2] - plan.floor
+        toe_rest = plan.points[J[f"Foot{side}"], 2] - plan.floor
         h = pts[:, J[f"Ankle{side}"], 2] - a_rest - plan.ground
         if np.isfinite(toe_rest):
             h = np.minimum(h, pts[:, J[f"Foot{side}"], 2] - toe_rest - plan.ground)

@@ -44,7 +44,8 @@ class Plan:
     facing: np.ndarray  # (3,) rest facing of the rig (horizontal, unit)
     leg_length: float  # rig thigh + shin length (armature units)
     trunk_length: float | None  # SpineBase -> SpineShoulder, only for rigs without legs
-    ground: float  # rest z of the lowest foot point
+    floor: float  # rest z of the lowest foot point
+    ground: float  # z that point has in contact frames (docs/RIGS.md)
     twist_slots: list  # (slot, role name, fraction) of the twist bones outside the chains
 
     @property
@@ -188,7 +189,10 @@ def make_plan(rest: RigRest, preset: Preset) -> Plan:
             trunk = float(np.linalg.norm(b - a))
     leg = float(np.mean(legs)) if legs else float(rest.lengths.sum() / 4)
     feet = points[[J[n] for n in ("AnkleLeft", "AnkleRight", "FootLeft", "FootRight")], 2]
-    ground = float(np.nanmin(feet)) if np.isfinite(feet).any() else float(rest.heads[:, 2].min())
+    floor = float(np.nanmin(feet)) if np.isfinite(feet).any() else float(rest.heads[:, 2].min())
+    # a rig standing on z = 0 keeps its rest foot heights; one whose rest pose hangs elsewhere
+    # (a BVH import has the hips at the origin) is put on z = 0
+    ground = floor if -0.05 * leg <= floor <= 0.15 * leg else 0.0
     return Plan(
         rest,
         preset,
@@ -201,6 +205,7 @@ def make_plan(rest: RigRest, preset: Preset) -> Plan:
         facing,
         leg,
         trunk,
+        floor,
         ground,
         [(slot_of[b], role, frac) for b, (role, frac) in twist.items()],
     )

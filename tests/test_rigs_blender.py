@@ -175,6 +175,18 @@ def check_rig(obj, preset, motion, expect_scale=None):
     out["skate_after"] = res.report["foot_skate_after"]
     leg = contact.source_leg_length(w)
     touch = contact.detect_contacts(w, contact.source_ground(w), 30.0, leg)
+    # the lower contact foot's sole (ankle or toe, less its rest height above the rig's rest
+    # floor) is on the ground: z = 0, or the rest floor for a rig standing on z = 0 at rest
+    sole = np.full(len(w), np.inf)
+    for f, side in enumerate(("Left", "Right")):
+        low = np.inf
+        for j in (f"Ankle{side}", f"Foot{side}"):
+            low = np.minimum(low, point(j)[:, 2] - (plan.points[J[j], 2] - plan.floor))
+        sole = np.where(touch[:, f], np.minimum(sole, low), sole)
+    rest_floor_on_zero = -0.05 * plan.leg_length <= plan.floor <= 0.15 * plan.leg_length
+    floor = plan.floor if rest_floor_on_zero else 0.0
+    out["contact_height"] = float(np.abs(sole[np.isfinite(sole)] - floor).max() / s)
+    assert out["contact_height"] < 0.005, out  # source metres (IK reach limits: mm)
     for f, side in enumerate(("Left", "Right")):
         ankle = point(f"Ankle{side}") / s  # what Blender shows, in source metres
         evaluated = contact.skating(ankle, touch[:, f], 30.0)

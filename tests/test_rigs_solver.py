@@ -221,11 +221,12 @@ def test_foot_lock_removes_sliding_and_grounds_feet(real):
     c = contact.detect_contacts(x, contact.source_ground(x), 30.0, contact.source_leg_length(x))
     lowest = []
     for f, side in enumerate(("Left", "Right")):
-        a = point(f"Ankle{side}")[:, 2] - plan.points[J[f"Ankle{side}"], 2]
-        toe = point(f"Foot{side}")[:, 2] - plan.points[J[f"Foot{side}"], 2]
+        a = point(f"Ankle{side}")[:, 2] - plan.points[J[f"Ankle{side}"], 2] + plan.floor
+        toe = point(f"Foot{side}")[:, 2] - plan.points[J[f"Foot{side}"], 2] + plan.floor
         lowest.append(np.where(c[:, f], np.minimum(a, toe), np.inf))
     sole = np.min(lowest, axis=0)
-    assert np.abs(sole[np.isfinite(sole)]).max() < 1e-6  # the lower contact foot on z = ground
+    assert plan.ground == plan.floor  # the reference rig stands on z = 0 at rest
+    assert np.abs(sole[np.isfinite(sole)] - plan.ground).max() < 1e-6  # lower contact foot down
 
 
 def test_bad_joints_are_reported():
