@@ -63,6 +63,22 @@ class RetargetResult:
     world_rotations: np.ndarray | None = None  # (T, B, 3, 3) armature-space D per bone
 
 
+def gaussian_filter_time(x: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian filter along axis 0 (edges reflected); ``sigma`` in frames."""
+    if sigma < 0 or not np.isfinite(sigma):
+        raise ValueError(f"smooth must be a non-negative number of frames, got {sigma!r}")
+    r = int(np.ceil(3 * sigma))
+    if r == 0 or len(x) < 2:
+        return x
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    k /= k.sum()
+    pad = np.pad(x, [(r, r)] + [(0, 0)] * (x.ndim - 1), mode="reflect" if len(x) > r else "edge")
+    out = np.zeros_like(x)
+    for i, w in enumerate(k):
+        out += w * pad[i : i + len(x)]
+    return out
+
+
 def check_joints(joints) -> np.ndarray:
     x = np.asarray(joints, dtype=np.float64)
     if x.ndim != 3 or x.shape[1:] != (len(NTU_JOINTS), 3):
@@ -236,6 +252,7 @@ def retarget(
     scale="auto",
     fps: float = 30.0,
     armature_matrix=None,
+    smooth: float = 0.0,
 ) -> RetargetResult:
     """Retarget NTU-25 joint positions onto an armature.
 
@@ -252,8 +269,12 @@ def retarget(
     :param armature_matrix: the armature object's ``matrix_world`` when it is not identity
         (e.g. an FBX import: Y-up bone data under a 90° X rotation and 0.01 scale); ``joints``
         are then world space. Rotations and ``root_location`` stay in the bones' local frames.
+    :param smooth: Gaussian filter width (sigma, frames) applied to the joints before solving;
+        0 = none. Short segments (head, hands) turn position noise into rotation jitter.
     """
     x = check_joints(joints)
+    if smooth:
+        x = gaussian_filter_time(x, float(smooth))
     unit = 1.0
     if armature_matrix is not None:
         rest, unit = rest.transformed(armature_matrix)

@@ -322,3 +322,20 @@ def test_real_motion_has_no_flips(real):
     assert (dots >= 0).all()
     step = np.degrees(2 * np.arccos(np.clip(dots, -1, 1)))
     assert step.max() < 120.0, step.max()
+
+
+def test_smoothing_reduces_jitter_of_noisy_joints(real):
+    x = real[0]
+    noisy = x + np.random.default_rng(0).normal(scale=0.01, size=x.shape)
+    rest = rigs.reference_rig().rest()
+
+    def jitter(res):
+        q = res.rotations
+        return np.degrees(2 * np.arccos(np.clip(np.sum(q[1:] * q[:-1], -1), -1, 1))).mean()
+
+    raw = jitter(rigs.retarget(noisy, rest, "ntu25"))
+    smooth = jitter(rigs.retarget(noisy, rest, "ntu25", smooth=2.0))
+    clean = jitter(rigs.retarget(x, rest, "ntu25"))
+    assert smooth < 0.5 * raw and smooth < 2.0 * clean
+    with pytest.raises(ValueError, match="smooth"):
+        rigs.retarget(x, rest, "ntu25", smooth=-1)
