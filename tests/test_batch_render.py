@@ -292,6 +292,24 @@ def test_shards_add_up_to_the_unsharded_data_set(setup, reference):
     assert _tree(out) == _tree(ref_out)
 
 
+def test_concurrent_shards_into_one_folder(setup, reference):
+    ref_out, _ = reference
+    out = setup["root"] / "concurrent"
+    procs = [
+        subprocess.Popen(
+            _cmd(setup, out, "--shard", f"{i}/2"),
+            cwd=REPO,
+            env=setup["env"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
+        for i in (1, 2)
+    ]
+    errs = [p.communicate(timeout=300)[1] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], errs
+    assert _tree(out) == _tree(ref_out)
+
+
 def test_2d_joints_match_world_to_camera_view(setup, tmp_path):
     """In this process: render one clip, then check its labels against the evaluated scene."""
     from bpy_extras.object_utils import world_to_camera_view

@@ -96,9 +96,16 @@ def test_unreadable_character_file(tmp_path):
         parse_spec(p)
 
 
-def test_bad_spec_writes_nothing(tmp_path):
+@pytest.mark.parametrize(
+    "text, name",
+    [
+        ("[render]\nresolution = 'big'\n", "render.resolution"),
+        ("[character]\nblend = 'gone.blend'\narmature = 'A'\n", "character.blend"),
+    ],
+)
+def test_bad_spec_writes_nothing(tmp_path, text, name):
     """The command fails before creating the output folder."""
-    p = write_spec(tmp_path, "[render]\nresolution = 'big'\n")
+    p = write_spec(tmp_path, text)
     out = tmp_path / "out"
     proc = subprocess.run(
         [sys.executable, "-m", "kinetic_gan_addon.batch", "render", str(p), "--out", str(out)],
@@ -107,7 +114,7 @@ def test_bad_spec_writes_nothing(tmp_path):
         cwd=REPO,
     )
     assert proc.returncode == 2
-    assert "render.resolution" in proc.stderr
+    assert name in proc.stderr
     assert not out.exists()
 
 
