@@ -10,8 +10,8 @@ Order of work, so that a bad spec writes nothing and a killed run loses at most 
 4. when the whole plan is done, rewrite the manifest in plan order and write the data-set files
    (PYSKL annotations, contact sheet).
 
-SIGINT / SIGTERM set a flag; the run stops after the clip in progress (a second signal stops at
-once, discarding that clip). The manifest is written only here, never by a worker.
+SIGINT / SIGTERM set a flag; the run stops after the clip in progress (a second signal stops as
+soon as the current render call returns, discarding that clip). The manifest is written only here, never by a worker.
 """
 
 import dataclasses

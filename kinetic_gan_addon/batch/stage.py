@@ -173,50 +173,51 @@ class Stage:
         return names, parents, rest, lengths
 
     # -- per clip ----------------------------------------------------------------------------
-    def _new_channels(self, name: str):
-        old = actions.active_action(self.character)
-        channels = actions.new_action(ACTION_PREFIX + name, "OBJECT", slot_name=self.character.name)
-        return channels, old
-
     def pose(self, name: str, joints: np.ndarray, fps: float) -> np.ndarray | None:
-        """Animate the character with (T, 25, 3) world joints; returns the user rig's (T, B, 3)
-        world joint positions (None for the mannequin, whose bone heads are the joints)."""
-        arm = self.character
+        """Animate the character with (T, 25, 3) world joints (frames 1…T) in a new action,
+        removing the previous clip's; returns the user rig's (T, B, 3) world bone heads (None
+        for the mannequin, whose bones lie on the joints themselves)."""
+        old = actions.active_action(self.character)
         if self.spec.blend is None:
-            bone_names, parents, rest, lengths = self._ref
-            inv = np.linalg.inv(np.array(arm.matrix_world, dtype=np.float64))
-            local = joints @ inv[:3, :3].T + inv[:3, 3]
-            target = posing.target_pose(bone_names, rest, lengths, local)
-            loc, quat, scale = posing.local_channels(rest, parents, target)
-            channels, old = self._new_channels(name)
-            bridge.use_quaternions(arm, bone_names)
-            frames = 1.0 + np.arange(len(joints), dtype=np.float64)
-            for b, bone in enumerate(bone_names):
-                for prop, values in (
-                    ("location", loc[:, b]),
-                    ("rotation_quaternion", quat[:, b]),
-                    ("scale", np.repeat(scale[:, b, None], 3, axis=1)),
-                ):
-                    path = bridge.bone_path(bone, prop)
-                    for i in range(values.shape[1]):
-                        _write_keys(channels.new_fcurve(path, i, group=bone), frames, values[:, i])
-            actions.assign_action(arm, channels)
+            self._pose_mannequin(name, joints)
             rig_joints = None
         else:
-            world = np.array(arm.matrix_world, dtype=np.float64)
-            inv = np.linalg.inv(world)
-            result = rigs.retarget(
-                joints @ inv[:3, :3].T + inv[:3, 3], self._rest, self.preset, fps=fps
-            )
-            old = actions.active_action(arm)
-            scene.apply_motion(arm, result, ACTION_PREFIX + name)
-            heads, _ = rigs.pose_heads_tails(
-                self._rest, result.rotations, result.root_location, result.root_bone
-            )
-            rig_joints = heads @ world[:3, :3].T + world[:3, 3]
+            rig_joints = self._pose_user(name, joints, fps)
         if old is not None:
             bpy.data.actions.remove(old)
         return rig_joints
+
+    def _pose_mannequin(self, name: str, joints: np.ndarray) -> None:
+        arm = self.character
+        bone_names, parents, rest, lengths = self._ref
+        inv = np.linalg.inv(np.array(arm.matrix_world, dtype=np.float64))
+        target = posing.target_pose(bone_names, rest, lengths, joints @ inv[:3, :3].T + inv[:3, 3])
+        loc, quat, scale = posing.local_channels(rest, parents, target)
+        channels = actions.new_action(ACTION_PREFIX + name, "OBJECT", slot_name=arm.name)
+        bridge.use_quaternions(arm, bone_names)
+        frames = 1.0 + np.arange(len(joints), dtype=np.float64)
+        for b, bone in enumerate(bone_names):
+            for prop, values in (
+                ("location", loc[:, b]),
+                ("rotation_quaternion", quat[:, b]),
+                ("scale", np.repeat(scale[:, b, None], 3, axis=1)),
+            ):
+                path = bridge.bone_path(bone, prop)
+                for i in range(values.shape[1]):
+                    _write_keys(channels.new_fcurve(path, i, group=bone), frames, values[:, i])
+        actions.assign_action(arm, channels)
+
+    def _pose_user(self, name: str, joints: np.ndarray, fps: float) -> np.ndarray:
+        arm = self.character
+        world = np.array(arm.matrix_world, dtype=np.float64)
+        inv = np.linalg.inv(world)
+        local = joints @ inv[:3, :3].T + inv[:3, 3]
+        result = rigs.retarget(local, self._rest, self.preset, fps=fps)
+        scene.apply_motion(arm, result, ACTION_PREFIX + name)
+        heads, _ = rigs.pose_heads_tails(
+            self._rest, result.rotations, result.root_location, result.root_bone
+        )
+        return heads @ world[:3, :3].T + world[:3, 3]
 
     def light(self, lighting) -> None:
         sc = self.scene
