@@ -261,20 +261,22 @@ def test_sigkill_then_resume_gives_the_same_data_set(setup, reference):
     _no_partials(out)
 
 
-def test_sigterm_stops_after_the_clip_and_resumes(setup, reference):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_signal_stops_after_the_clip_and_resumes(setup, reference, sig):
     ref_out, _ = reference
-    out = setup["root"] / "terminated"
+    out = setup["root"] / f"stopped_{sig.name}"
     proc = subprocess.Popen(
         _cmd(setup, out), cwd=REPO, env=setup["env"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
     )
     _wait_rows(out, 1, proc)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode in (0, 130), err[-2000:]
+    # the signal came while the second (last) clip was rendering: it is finished, then the run
+    # stops without writing the data-set files
+    assert proc.returncode == 130, err[-2000:]
     _no_partials(out)
-    if proc.returncode == 130:  # the signal came before the last clip finished
-        assert b"SIGTERM" in err and b"resume" in err
-        assert not (out / "pyskl_2d.pkl").exists()
+    assert sig.name.encode() in err and b"resume" in err
+    assert not (out / "pyskl_2d.pkl").exists()
     _run(setup, out)
     assert _tree(out) == _tree(ref_out)
 
