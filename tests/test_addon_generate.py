@@ -4,12 +4,34 @@ A small random-weight generator (3 classes, T = 32) is written with model_runtim
 ``save_checkpoint``; its motions are meaningless but deterministic, which is all these tests need.
 """
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 pytestmark = pytest.mark.bpy
 
 CLASSES = ["walk", "run", "wave"]
+REPO = Path(__file__).resolve().parents[1]
+# bpy 4.5 deadlocks at interpreter exit (a condition variable of its delayed-close thread) once
+# a process has imported both Rigify and torch, in either order. In 4.x the tests that need
+# Rigify therefore run in a fresh pytest process (test_rigify_tests_in_a_fresh_process), one
+# that never imports torch; in the parent they are skipped.
+RIGIFY_TESTS = [
+    "tests/test_addon_generate.py::test_generate_on_rigify_metarig",
+    "tests/test_addon_state.py::test_state_valid_mapping_detected_on_metarig",
+    "tests/test_addon_errors.py::test_mapping_missing_bones",
+    "tests/test_addon_bake_bvh.py::test_bake_to_selected_rig_and_foot_lock",
+]
+CHILD_ENV = "KINETIC_GAN_RIGIFY_CHILD"
+
+
+def _isolate_rigify() -> bool:
+    bpy = pytest.importorskip("bpy")
+    return bpy.app.version < (5, 0, 0) and os.environ.get(CHILD_ENV) != "1"
 
 
 @pytest.fixture(scope="session")
@@ -70,6 +92,8 @@ def addon(bpy_factory, model_path):
 
 @pytest.fixture
 def rigify(bpy_factory):
+    if _isolate_rigify():
+        pytest.skip("runs in a fresh process: see test_rigify_tests_in_a_fresh_process")
     import addon_utils
 
     addon_utils.enable("rigify", default_set=True)
@@ -225,3 +249,18 @@ def test_in_place_keeps_the_root_over_one_spot(addon):
     assert np.ptp(moved[:, :2], axis=0).max() < 1e-6
     free = np.array(runs[False, True]) @ np.array(rest).T
     assert np.ptp(free[:, :2], axis=0).max() > 1e-3
+
+
+def test_rigify_tests_in_a_fresh_process():
+    if not _isolate_rigify():
+        pytest.skip("Rigify tests run in this process")
+    proc = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *RIGIFY_TESTS],
+        cwd=REPO,
+        env={**os.environ, CHILD_ENV: "1"},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
+    assert f"{len(RIGIFY_TESTS)} passed" in proc.stdout
