@@ -1,8 +1,11 @@
 """Ray stays an optional extra: nothing imports it unless the Ray engine runs (no Ray needed)."""
 
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -38,3 +41,21 @@ def test_batch_help_does_not_import_ray():
         "try:\n    cli.main(['render', '--help'])\nexcept SystemExit:\n    pass"
     )
     assert "ray" not in names
+
+
+def test_ray_engine_without_ray_says_what_is_missing(tmp_path):
+    """Where Ray is not installed (the Blender 5.x environment), the Ray engine names what to
+    install and writes nothing."""
+    if importlib.util.find_spec("ray") is not None:
+        pytest.skip("ray is installed here")
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "kinetic_gan_addon.batch.ray_cli", "render", "any.toml"]
+        + ["--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and "error: --engine ray needs Ray 2.61.0" in proc.stderr
+    assert not out.exists()

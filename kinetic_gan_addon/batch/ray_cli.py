@@ -37,6 +37,8 @@ def add_ray_arguments(p: argparse.ArgumentParser) -> None:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    from .ray_engine import RayMissing
+
     try:
         if args.command == "render":
             from . import ray_engine
@@ -49,7 +51,7 @@ def main(argv=None) -> int:
 
         ray_bench.run(args.spec, tuple(args.workers), args.out, args.repeat)
         return 0
-    except SpecError as exc:
+    except (SpecError, RayMissing) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -18,6 +18,7 @@ clips in flight finish, writes their rows and raises it.
 """
 
 import dataclasses
+import importlib.util
 import os
 import shutil
 import socket
@@ -93,6 +94,22 @@ def _throughput_label(stats: dict[str, WorkerStats], elapsed: float, limit: int 
     return text
 
 
+class RayMissing(ImportError):
+    """``--engine ray`` in a Python without Ray."""
+
+
+def import_ray():
+    """The ``ray`` module, or :class:`RayMissing` saying how to get it."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise RayMissing(
+            "--engine ray needs Ray 2.61.0 in this Python (the package's 'ray' extra, pinned in "
+            "requirements/blender45-py311.txt); Blender's own Python does not have it"
+        ) from exc
+    return ray
+
+
 def connect(address: str | None, workers: int | None):
     """Connect to the cluster at ``address`` (``"auto"``, ``HOST:PORT``), or start a private one
     on this machine with ``workers`` CPUs when ``address`` is None. Returns ``(ray, owned)``:
@@ -100,7 +117,7 @@ def connect(address: str | None, workers: int | None):
     if address is None:
         for key, value in PRIVATE_CLUSTER_ENV.items():
             os.environ.setdefault(key, value)
-    import ray
+    ray = import_ray()
 
     if ray.is_initialized():
         return ray, False
@@ -162,6 +179,8 @@ def render(
         what Ray adds per task).
     """
     t0 = time.perf_counter()
+    if importlib.util.find_spec("ray") is None:
+        import_ray()  # the error, before the spec is even read
     p = driver.prepare(spec_path, shard_text)
     ray, owned = connect(address, workers)
     try:
