@@ -103,6 +103,8 @@ def generate_actions(
         generator = runtime.generator_for(settings, context)
     except runtime.ModelError as exc:
         raise GenerationError(str(exc)) from None
+    if not runtime.has_metres(generator):
+        raise GenerationError(runtime.no_metres_message(generator))
     scene_fps = scene.render.fps / scene.render.fps_base
 
     t0 = time.perf_counter()

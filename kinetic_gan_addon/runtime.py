@@ -93,6 +93,19 @@ def generator_for(settings, context=None, frames: int | None = None):
     return load(model_location(settings, prefs), prefs.backend, prefs.device, t_size)
 
 
+def has_metres(generator) -> bool:
+    """Whether the model's output can be turned into metres (it stores its normalisation)."""
+    return generator.config.channels == 3 and generator.config.has_normalisation
+
+
+def no_metres_message(generator) -> str:
+    return (
+        f"{Path(str(generator.path)).name!r} stores no coordinate normalisation (the authors' "
+        ".pth files do not), so its motion cannot be placed in metres: choose a checkpoint "
+        "exported by this project's training"
+    )
+
+
 def clear_cache() -> None:
     _cache.clear()
 

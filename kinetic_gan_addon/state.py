@@ -52,6 +52,8 @@ def model_state(context) -> ModelState:
     except runtime.ModelError as exc:
         return ModelState(False, str(exc))
     cfg = g.config
+    if not runtime.has_metres(g):
+        return ModelState(False, runtime.no_metres_message(g), list(cfg.class_names), cfg.fps)
     label = "Bundled model" if settings.model_source == "DEFAULT" else cfg.dataset or "Checkpoint"
     return ModelState(
         True,

@@ -122,3 +122,29 @@ def test_save_preset_errors(addon, tmp_path):
     bpy.ops.kinetic_gan.detect_mapping()
     with pytest.raises(RuntimeError, match="No presets folder"):
         bpy.ops.kinetic_gan.save_preset(name="mine")
+
+
+def test_edit_mode(addon):
+    bpy = addon
+    _reference(bpy)
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        _generate_fails(bpy, "in Edit Mode: switch to Object or Pose Mode")
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+
+
+def test_authors_checkpoint_reads_but_cannot_place_motion(addon, fixture_dir):
+    """The authors' .pth loads (60 NTU classes, T from 'frames'), yet stores no normalisation."""
+    from kinetic_gan_addon import state
+
+    bpy = addon
+    _reference(bpy)
+    s = bpy.context.scene.kinetic_gan
+    s.model_path = str(fixture_dir / "ntu60_mlp4_t64.pth")
+    s.frames = 64
+    s.action_class = "drink water"
+    st = state.panel_state(bpy.context)
+    assert not st.model.ok and len(st.model.class_names) == 60
+    assert "stores no coordinate normalisation" in st.model.message and not st.can_generate
+    _generate_fails(bpy, "choose a checkpoint exported by this project's training")

@@ -24,6 +24,9 @@ class KINETIC_GAN_OT_generate_action(bpy.types.Operator):
                 "No armature is active: select an armature, or use 'Add Reference Rig'",
             )
             return {"CANCELLED"}
+        if context.mode == "EDIT_ARMATURE":
+            self.report({"ERROR"}, "The armature is in Edit Mode: switch to Object or Pose Mode")
+            return {"CANCELLED"}
         wm = context.window_manager
         total = context.scene.kinetic_gan.variants
         wm.progress_begin(0, total)
