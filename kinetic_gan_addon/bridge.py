@@ -177,6 +177,11 @@ def store_motion(action: bpy.types.Action, joints: np.ndarray, fps: float) -> No
     action[MOTION_FPS_KEY] = float(fps)
 
 
+def has_motion(action: bpy.types.Action | None) -> bool:
+    """Whether :func:`store_motion` put a motion on ``action`` (cheap: no array is read)."""
+    return action is not None and MOTION_KEY in action and MOTION_SHAPE_KEY in action
+
+
 def load_motion(action: bpy.types.Action) -> tuple[np.ndarray, float] | None:
     """The joints stored by :func:`store_motion`, or ``None`` for other actions."""
     if MOTION_KEY not in action or MOTION_SHAPE_KEY not in action:

@@ -75,15 +75,13 @@ def bake_source(context, target=None) -> object | None:
     for obj in candidates:
         if obj == target:
             continue
-        action = actions.active_action(obj)
-        if action is not None and bridge.load_motion(action) is not None:
+        if bridge.has_motion(actions.active_action(obj)):
             return obj
     return None
 
 
 def has_generated_motion(obj) -> bool:
-    action = actions.active_action(obj) if obj is not None else None
-    return action is not None and bridge.load_motion(action) is not None
+    return obj is not None and bridge.has_motion(actions.active_action(obj))
 
 
 def panel_state(context) -> PanelState:

@@ -142,3 +142,19 @@ def test_new_seed_changes_the_seed(addon):
     before = s.seed
     assert addon.ops.kinetic_gan.new_seed() == {"FINISHED"}
     assert s.seed != before
+
+
+def test_state_bundled_model(addon):
+    """The bundled model: usable when models/cmu_default.safetensors is installed, otherwise a
+    message that says so (the panel shows it and Generate refuses)."""
+    from kinetic_gan_addon import state
+    from kinetic_gan_addon.deps import model_runtime
+
+    addon.context.scene.kinetic_gan.model_source = "DEFAULT"
+    st = state.model_state(addon.context)
+    installed = (model_runtime.api.models_dir() / model_runtime.api.DEFAULT_MODEL).is_file()
+    assert st.ok == installed
+    if installed:
+        assert st.message.startswith("Bundled model:") and st.class_names
+    else:
+        assert "the default model is not installed" in st.message

@@ -118,3 +118,12 @@ def test_resample_time_keeps_duration_and_ends(bpy_factory):
     assert np.allclose(out[4], joints[5])  # 4/24 s == 5/30 s
     assert bridge.resample_time(joints, 30.0, 30.0) is not None
     assert np.array_equal(bridge.resample_time(joints, 30.0, 30.0), joints)
+
+
+def test_has_motion(bpy_factory):
+    from kinetic_gan_addon import bridge
+
+    action = bpy_factory.data.actions.new("H")
+    assert not bridge.has_motion(action) and not bridge.has_motion(None)
+    bridge.store_motion(action, np.zeros((2, 25, 3)), 30.0)
+    assert bridge.has_motion(action)
