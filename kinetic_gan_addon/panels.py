@@ -58,6 +58,7 @@ class VIEW3D_PT_kinetic_gan(_KineticGanPanel, bpy.types.Panel):
         _messages(layout, st.messages)
         row = layout.row()
         row.scale_y = 1.5
+        row.alert = not st.can_generate  # still clickable: the operator says what is missing
         row.operator("kinetic_gan.generate_action", icon="PLAY")
         if settings.last_report:
             layout.label(text=settings.last_report, icon="INFO")

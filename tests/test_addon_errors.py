@@ -148,3 +148,13 @@ def test_authors_checkpoint_reads_but_cannot_place_motion(addon, fixture_dir):
     assert not st.model.ok and len(st.model.class_names) == 60
     assert "stores no coordinate normalisation" in st.model.message and not st.can_generate
     _generate_fails(bpy, "choose a checkpoint exported by this project's training")
+
+
+def test_export_into_a_missing_folder(addon, tmp_path):
+    bpy = addon
+    _reference(bpy)
+    bpy.ops.kinetic_gan.generate_action()
+    target = tmp_path / "no" / "such" / "x.bvh"
+    with pytest.raises(RuntimeError, match="choose an existing, writable folder"):
+        bpy.ops.kinetic_gan.export_bvh(filepath=str(target))
+    assert not target.parent.exists()

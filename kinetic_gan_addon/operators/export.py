@@ -10,6 +10,7 @@ onto the original armature-space positions.
 from __future__ import annotations
 
 import math
+import os
 
 import bpy
 from bpy_extras.io_utils import ExportHelper
@@ -73,11 +74,13 @@ class KINETIC_GAN_OT_export_bvh(bpy.types.Operator, ExportHelper):
             self.report({"ERROR"}, f"{obj.name!r} has no action: generate one first")
             return {"CANCELLED"}
         start, end = (int(round(f)) for f in action.frame_range)
-        try:
-            export_bvh(context, obj, self.filepath, start, end)
-        except OSError as exc:
-            self.report({"ERROR"}, f"Cannot write {self.filepath!r}: {exc}; choose another file")
+        folder = os.path.dirname(os.path.abspath(bpy.path.abspath(self.filepath)))
+        if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
+            self.report(
+                {"ERROR"}, f"Cannot write into {folder!r}: choose an existing, writable folder"
+            )
             return {"CANCELLED"}
+        export_bvh(context, obj, bpy.path.abspath(self.filepath), start, end)
         self.report({"INFO"}, f"Exported {action.name!r} (frames {start}–{end}) to {self.filepath}")
         return {"FINISHED"}
 
