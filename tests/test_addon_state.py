@@ -158,3 +158,23 @@ def test_state_bundled_model(addon):
         assert st.message.startswith("Bundled model:") and st.class_names
     else:
         assert "the default model is not installed" in st.message
+
+
+def test_panels_name_real_properties_operators_and_icons(addon):
+    """draw() cannot run without a UI; check what it names exists in this Blender."""
+    import inspect
+    import re
+
+    from kinetic_gan_addon import panels
+
+    bpy = addon
+    src = inspect.getsource(panels)
+    icons = bpy.types.UILayout.bl_rna.functions["label"].parameters["icon"].enum_items.keys()
+    assert set(re.findall(r'icon="([A-Z_]+)"', src)) <= set(icons)
+    settings = bpy.context.scene.kinetic_gan.bl_rna.properties.keys()
+    named = set(re.findall(r'prop(?:_search)?\(settings, "(\w+)"', src))
+    assert named and named <= set(settings)
+    for op in re.findall(r'operator\("kinetic_gan\.(\w+)"', src):
+        assert hasattr(bpy.ops.kinetic_gan, op) and getattr(bpy.ops.kinetic_gan, op).idname()
+    row = bpy.context.scene.kinetic_gan.mapping.add().bl_rna.properties.keys()
+    assert {"role", "bone", "chain"} <= set(row)
