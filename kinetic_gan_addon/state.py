@@ -41,8 +41,18 @@ class PanelState:
 
 
 def active_armature(context):
+    """The active armature, or the armature that deforms the active mesh (e.g. the mannequin)."""
     obj = context.active_object
-    return obj if obj is not None and obj.type == "ARMATURE" else None
+    if obj is None:
+        return None
+    if obj.type == "ARMATURE":
+        return obj
+    if obj.parent is not None and obj.parent.type == "ARMATURE":
+        return obj.parent
+    for mod in getattr(obj, "modifiers", ()):
+        if mod.type == "ARMATURE" and mod.object is not None:
+            return mod.object
+    return None
 
 
 def model_state(context) -> ModelState:

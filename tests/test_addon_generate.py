@@ -264,3 +264,14 @@ def test_rigify_tests_in_a_fresh_process():
     )
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
     assert f"{len(RIGIFY_TESTS)} passed" in proc.stdout
+
+
+def test_generate_with_the_mannequin_selected(addon):
+    """Clicking the mannequin mesh selects it; its armature is the target."""
+    bpy = addon
+    rig = _reference(bpy)
+    mesh = next(o for o in bpy.data.objects if o.type == "MESH")
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
+    assert rig.animation_data.action.name == "KGAN_walk_s42"
+    assert mesh.animation_data is None
