@@ -1,0 +1,249 @@
+"""Evaluate generators against the real data: a metrics table (markdown) and a json file.
+
+``python -m model_runtime.evaluate --model models/cmu_default.safetensors --data data/cmu_ntu25.npz --split test``
+
+Rows:
+- ``real train vs test``: the floor; the real train windows compared with the held-out test
+  windows exactly as a generator's clips are (its accuracy column is the classifier's accuracy
+  on the real test windows, the reference for the generated rows);
+- one row per ``--model``: our ``.safetensors`` (through ``load_generator``), or a training
+  checkpoint ``last.pt`` of Kinetic-GAN or of the c-GAN baseline (torch).
+
+Every row is compared with the same reference set (the ``--split`` windows) with the same MMD
+bandwidths and the same classifier. The compared set has, per class, as many clips as the real
+train split has windows of that class (at most ``--max-per-class``), so the floor and the
+generated rows use equal set sizes. Generated clips use fixed seeds (reproducible).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .metrics import EvalContext, calc_metrics, list_metrics
+from .metrics.mmd import bandwidths
+
+DEFAULT_CLASSIFIER = Path(__file__).resolve().parent.parent / "models" / "cmu_eval_classifier.pt"
+
+COLUMNS = [
+    ("mmd_a", "MMD_a", "{:.4f}"),
+    ("mmd_s", "MMD_s", "{:.4f}"),
+    ("mmd_a_authors", "MMD_a (authors' script)", "{:.4f}"),
+    ("mmd_s_authors", "MMD_s (authors' script)", "{:.4f}"),
+    ("fid", "FID", "{:.2f}"),
+    ("accuracy", "Accuracy", "{:.3f}"),
+    ("diversity", "Diversity", "{:.2f}"),
+    ("multimodality", "Multimodality", "{:.2f}"),
+    ("bone_cv_pct", "Bone-length CV %", "{:.2f}"),
+    ("foot_skate", "Foot skate m/s", "{:.3f}"),
+]
+
+
+def load_npz(path: str | Path) -> dict:
+    with np.load(path, allow_pickle=False) as z:
+        d = {k: z[k] for k in z.files}
+    d["class_names"] = [str(c) for c in d["class_names"]]
+    d["split"] = d["split"].astype(str)
+    d["fps"] = float(np.asarray(d.get("fps", 30.0)).reshape(-1)[0])
+    return d
+
+
+def per_class_counts(y: np.ndarray, n_classes: int, cap: int) -> np.ndarray:
+    return np.minimum(np.bincount(y, minlength=n_classes), cap)
+
+
+def subsample_per_class(y: np.ndarray, counts: np.ndarray, seed: int = 0) -> np.ndarray:
+    """Indices: ``counts[c]`` windows of each class c, drawn without replacement."""
+    rng = np.random.default_rng(seed)
+    idx = [rng.choice(np.flatnonzero(y == c), k, replace=False) for c, k in enumerate(counts) if k]
+    return np.sort(np.concatenate(idx))
+
+
+def generate_clips(model: str, labels: np.ndarray, psi: float = 1.0, backend: str = "auto",
+                   batch: int = 256, seed: int = 0) -> tuple[np.ndarray, str]:  # fmt: skip
+    """Clips ``(N, C, T, V)`` for ``labels`` from a model file; sample i uses seed ``seed + i``."""
+    p = Path(model)
+    if p.suffix in (".pt", ".pth") and _is_train_file(p):
+        return _generate_from_run(p, labels, psi, seed, batch), "run checkpoint (torch)"
+    from . import load_generator
+
+    g = load_generator(model, backend=backend)
+    outs = [
+        g.generate(
+            labels[i : i + batch], seeds=seed + np.arange(i, min(i + batch, len(labels))), psi=psi
+        )
+        for i in range(0, len(labels), batch)
+    ]
+    return np.concatenate(outs), f"load_generator ({backend})"
+
+
+def _is_train_file(p: Path) -> bool:
+    try:
+        from .train.state import load_carry_forward
+
+        load_carry_forward(p)
+        return True
+    except Exception:
+        return False
+
+
+def _generate_from_run(
+    p: Path, labels: np.ndarray, psi: float, seed: int, batch: int
+) -> np.ndarray:
+    import torch
+
+    from .train.state import load_carry_forward
+
+    st = load_carry_forward(p)
+    if st["arch"] == "cgan":
+        from .baselines import CGANConfig, CGANGenerator
+
+        g = CGANGenerator(CGANConfig.from_dict(json.loads(st["model_config_json"])))
+        g.load_state_dict(st.get("G_ema", st["G"]))
+        g.eval()
+        kw = {}
+    else:
+        from .export import generator_from_run
+
+        g, _, _ = generator_from_run(p)
+        if psi != 1.0:
+            g.compute_w_mean(1000, seed=0)
+        kw = {"psi": psi}
+    gen = torch.Generator().manual_seed(seed)
+    outs = []
+    with torch.no_grad():
+        for i in range(0, len(labels), batch):
+            lab = torch.from_numpy(labels[i : i + batch].astype(np.int64))
+            z = torch.randn(
+                len(lab),
+                g.latent_dim if hasattr(g, "latent_dim") else g.cfg.latent_dim,
+                generator=gen,
+            )
+            outs.append(g(z, lab, **kw).numpy())
+    return np.concatenate(outs)
+
+
+def get_classifier(path: Path, data: dict, epochs: int, log=print):
+    from .metrics.classifier import load_classifier, save_classifier, train_classifier
+
+    if path.exists():
+        model, meta = load_classifier(path)
+        log(f"classifier: {path} (trained on {meta.get('data', '?')})")
+        return model, meta
+    tr = data["split"] == "train"
+    t0 = time.time()
+    model = train_classifier(
+        data["x"][tr], data["y"][tr], len(data["class_names"]), epochs=epochs, log=log
+    )
+    meta = {"data": Path(data["path"]).name, "epochs": epochs, "train_seconds": time.time() - t0}
+    save_classifier(model, path, meta)
+    log(f"classifier: trained in {meta['train_seconds']:.0f}s, saved to {path}")
+    return model, {**model.meta, **meta}
+
+
+def markdown_table(rows: list[dict]) -> str:
+    head = "| model | " + " | ".join(c[1] for c in COLUMNS) + " |"
+    sep = "|---|" + "---|" * len(COLUMNS)
+    lines = [head, sep]
+    for r in rows:
+        cells = [fmt.format(r[k]) if isinstance(r.get(k), float) else "–" for k, _, fmt in COLUMNS]
+        lines.append(f"| {r['name']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def evaluate(args) -> dict:
+    import torch
+
+    torch.set_num_threads(max(1, args.threads))
+    data = load_npz(args.data)
+    data["path"] = args.data
+    k = len(data["class_names"])
+    ref_sel = data["split"] == args.split
+    tr_sel = data["split"] == "train"
+    ref, ref_y = data["x"][ref_sel], data["y"][ref_sel]
+    counts = per_class_counts(data["y"][tr_sel], k, args.max_per_class)
+    clf, clf_meta = get_classifier(Path(args.classifier), data, args.classifier_epochs)
+
+    def embed(x):
+        return clf.embed(x)
+
+    _, ref_logits = clf.embed(ref)
+    clf_acc = float((ref_logits.argmax(1) == ref_y).mean())
+    print(f"classifier accuracy on real {args.split} windows: {clf_acc:.3f}")
+    bw = bandwidths(ref)
+    common = dict(
+        ref=ref, ref_y=ref_y, norm_min=data["norm_min"], norm_max=data["norm_max"],
+        fps=data["fps"], embed=embed, bandwidths=bw,
+    )  # fmt: skip
+    names = args.metrics or list_metrics()
+    rows = []
+    # the floor: real train windows vs the reference
+    tri = np.flatnonzero(tr_sel)[subsample_per_class(data["y"][tr_sel], counts)]
+    ctx = EvalContext(clips=data["x"][tri], clips_y=data["y"][tri], **common)
+    res = calc_metrics(names, ctx)
+    res["accuracy"] = clf_acc
+    rows.append({"name": f"real train vs {args.split} (floor)", "n": int(len(tri)), **res})
+    labels = np.repeat(np.arange(k), counts)
+    for m, name in zip(args.model, args.name or [None] * len(args.model)):
+        t0 = time.time()
+        clips, how = generate_clips(m, labels, psi=args.psi, backend=args.backend)
+        gen_s = time.time() - t0
+        ctx = EvalContext(clips=clips, clips_y=labels, **common)
+        res = calc_metrics(names, ctx)
+        rows.append({"name": name or Path(m).name, "path": str(m), "loaded_with": how,
+                     "n": int(len(labels)), "generate_seconds": gen_s, **res})  # fmt: skip
+    return {
+        "data": str(args.data),
+        "split": args.split,
+        "reference_windows": int(len(ref)),
+        "reference_per_class": {
+            c: int((ref_y == i).sum()) for i, c in enumerate(data["class_names"])
+        },
+        "compared_per_class": {c: int(n) for c, n in zip(data["class_names"], counts)},
+        "class_names": data["class_names"],
+        "classifier": {"path": str(args.classifier), "accuracy_real": clf_acc, **clf_meta},
+        "bandwidths": bw,
+        "psi": args.psi,
+        "rows": rows,
+    }
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m model_runtime.evaluate", description=__doc__.split("\n")[0]
+    )
+    p.add_argument("--model", action="append", default=[], help="model file (repeatable)")
+    p.add_argument("--name", action="append", help="row name for each --model (repeatable)")
+    p.add_argument("--data", required=True, help="npz data set")
+    p.add_argument("--split", default="test", help="reference split (default test)")
+    p.add_argument("--out", default="", help="json output (default runs/eval/<data>_<split>.json)")
+    p.add_argument(
+        "--classifier",
+        default=str(DEFAULT_CLASSIFIER),
+        help="classifier file; trained and saved there if missing",
+    )
+    p.add_argument("--classifier-epochs", type=int, default=30)
+    p.add_argument("--max-per-class", type=int, default=300, help="cap of compared clips per class")
+    p.add_argument("--psi", type=float, default=1.0, help="truncation for generated clips")
+    p.add_argument("--backend", default="auto", help="backend for .safetensors models")
+    p.add_argument("--metrics", nargs="*", help=f"subset of {list_metrics()}")
+    p.add_argument("--threads", type=int, default=2)
+    args = p.parse_args(argv)
+    res = evaluate(args)
+    table = markdown_table(res["rows"])
+    print(table)
+    out = Path(args.out or f"runs/eval/{Path(args.data).stem}_{args.split}.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    res["table_markdown"] = table
+    out.write_text(json.dumps(res, indent=2, default=float), encoding="utf-8")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""Export a trained generator to our checkpoint format (torch in, numpy-loadable out).
+
+``python -m model_runtime.export runs/cmu/last.pt models/cmu_default.safetensors``
+
+Reads a training checkpoint (``last.pt``) or a carry-forward weights file, takes the EMA copy of
+G when the run kept one (``--raw`` takes the raw G), computes ``w_mean`` once (1000 draws, seed 0,
+as the authors do) and writes the safetensors file with ``checkpoint.save_checkpoint``: config,
+class names, normalisation and data set name embedded. The result loads with
+``load_generator(path, backend="numpy")``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+
+from .checkpoint import save_checkpoint
+from .config import GeneratorConfig
+
+__all__ = ["export_generator", "generator_from_run"]
+
+
+def generator_from_run(path: str | Path, raw: bool = False):
+    """The torch ``Generator`` (eval mode) stored in a training or carry-forward file."""
+    from .networks_torch import Generator
+    from .train.state import load_carry_forward
+
+    st = load_carry_forward(path)
+    if st.get("arch", "kinetic") != "kinetic":
+        raise ValueError(
+            f"{path}: a {st.get('arch')!r} run; only Kinetic-GAN generators have an export format "
+            f"(evaluate reads baseline runs directly)"
+        )
+    cfg = GeneratorConfig.from_json(st["model_config_json"], source=str(path))
+    g = Generator(cfg)
+    weights = st["G"] if raw or "G_ema" not in st else st["G_ema"]
+    g.load_state_dict(weights, strict=True)
+    return g.eval(), cfg, int(st.get("step", 0))
+
+
+def export_generator(
+    src: str | Path, dst: str | Path, raw: bool = False, w_mean_seed: int = 0
+) -> Path:
+    g, cfg, step = generator_from_run(src, raw=raw)
+    with torch.no_grad():
+        w_mean = g.compute_w_mean(1000, seed=w_mean_seed).cpu().numpy()
+    return save_checkpoint(dst, g.params_numpy(), cfg, w_mean)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m model_runtime.export", description=__doc__.split("\n")[0]
+    )
+    p.add_argument("src", help="training checkpoint (last.pt) or carry-forward weights file")
+    p.add_argument("dst", help="output .safetensors")
+    p.add_argument("--raw", action="store_true", help="export the raw G, not its EMA copy")
+    args = p.parse_args(argv)
+    out = export_generator(args.src, args.dst, raw=args.raw)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,152 @@
+"""The metric registry (numpy only): each metric is a function of an :class:`EvalContext`
+that returns a dict of named numbers. Register with ``@register_metric``; run with
+:func:`calc_metric` or :func:`calc_metrics`.
+
+Feature-based metrics (FID, accuracy, Diversity, Multimodality) call ``ctx.embed``, a callable
+that maps clips ``(N, C, T, V)`` to ``(features (N, F), logits (N, K))``; the evaluation CLI
+passes the trained ST-GCN classifier there, so this module needs no torch.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..skeletons import get_skeleton
+from . import fid as _fid
+from . import kinematics as _kin
+from . import mmd as _mmd
+
+__all__ = ["EvalContext", "register_metric", "list_metrics", "calc_metric", "calc_metrics"]
+
+_METRICS: dict[str, Callable[[EvalContext], dict]] = {}
+
+
+@dataclass
+class EvalContext:
+    """The sets one metrics row compares.
+
+    :param ref: reference clips ``(N, C, T, V)`` (the real test split), normalised space.
+    :param ref_y: their class indices (N,).
+    :param clips: the compared clips ``(M, C, T, V)`` (generated, or real train windows).
+    :param clips_y: their (conditioning) class indices (M,).
+    :param norm_min: normalisation to metres, scalar or (C,).
+    :param norm_max: see ``norm_min``.
+    :param fps: frame rate of the clips.
+    :param skeleton: skeleton name.
+    :param embed: clips -> (features, logits), or None when no classifier is available.
+    :param bandwidths: fixed MMD bandwidths (from :func:`.mmd.bandwidths` of ``ref``).
+    """
+
+    ref: np.ndarray
+    ref_y: np.ndarray
+    clips: np.ndarray
+    clips_y: np.ndarray
+    norm_min: np.ndarray | float
+    norm_max: np.ndarray | float
+    fps: float = 30.0
+    skeleton: str = "ntu25"
+    embed: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
+    bandwidths: dict[str, float] | None = None
+    cache: dict = field(default_factory=dict)
+
+    def features(self, which: str) -> tuple[np.ndarray, np.ndarray]:
+        if self.embed is None:
+            raise RuntimeError("this metric needs the action classifier (ctx.embed)")
+        if which not in self.cache:
+            self.cache[which] = self.embed(self.ref if which == "ref" else self.clips)
+        return self.cache[which]
+
+    def joints(self) -> np.ndarray:
+        """The compared clips as joint positions ``(M, T, V, 3)`` in metres, Z up."""
+        if "joints" not in self.cache:
+            lo = np.asarray(self.norm_min, dtype=np.float64).reshape(1, -1, 1, 1)
+            hi = np.asarray(self.norm_max, dtype=np.float64).reshape(1, -1, 1, 1)
+            m = (self.clips.astype(np.float64) + 1.0) / 2.0 * (hi - lo) + lo
+            self.cache["joints"] = m.transpose(0, 2, 3, 1)
+        return self.cache["joints"]
+
+
+def register_metric(fn: Callable[[EvalContext], dict]) -> Callable[[EvalContext], dict]:
+    _METRICS[fn.__name__] = fn
+    return fn
+
+
+def list_metrics() -> list[str]:
+    return list(_METRICS)
+
+
+def calc_metric(name: str, ctx: EvalContext) -> dict:
+    if name not in _METRICS:
+        raise ValueError(f"unknown metric {name!r}; known: {', '.join(_METRICS)}")
+    t0 = time.time()
+    out = _METRICS[name](ctx)
+    out[f"time/{name}"] = time.time() - t0
+    return out
+
+
+def calc_metrics(names: list[str], ctx: EvalContext) -> dict:
+    out: dict = {}
+    for n in names:
+        out.update(calc_metric(n, ctx))
+    return out
+
+
+# ---- the metrics -------------------------------------------------------------------------------
+
+
+@register_metric
+def mmd(ctx: EvalContext) -> dict:
+    """Per-class set MMD_a / MMD_s with the fixed median-heuristic bandwidths."""
+    bw = ctx.bandwidths or _mmd.bandwidths(ctx.ref)
+    res = _mmd.per_class_mmd(ctx.ref, ctx.ref_y, ctx.clips, ctx.clips_y, bw)
+    res["bandwidth_a"], res["bandwidth_s"] = bw["a"], bw["s"]
+    return res
+
+
+@register_metric
+def mmd_authors(ctx: EvalContext) -> dict:
+    """The authors' published variant (first clip per class, joints as samples, max over bw)."""
+    return _mmd.authors_mmd(ctx.ref, ctx.ref_y, ctx.clips, ctx.clips_y)
+
+
+@register_metric
+def fid(ctx: EvalContext) -> dict:
+    f_ref, _ = ctx.features("ref")
+    f_cmp, _ = ctx.features("clips")
+    return {"fid": _fid.frechet_distance(f_ref, f_cmp)}
+
+
+@register_metric
+def accuracy(ctx: EvalContext) -> dict:
+    """Share of compared clips the classifier assigns to their (conditioning) class."""
+    _, logits = ctx.features("clips")
+    return {"accuracy": float((logits.argmax(1) == ctx.clips_y).mean())}
+
+
+@register_metric
+def diversity(ctx: EvalContext) -> dict:
+    f, _ = ctx.features("clips")
+    return {
+        "diversity": _fid.diversity(f),
+        "multimodality": _fid.multimodality(f, ctx.clips_y),
+    }
+
+
+@register_metric
+def bone_variation(ctx: EvalContext) -> dict:
+    parents = get_skeleton(ctx.skeleton).parents
+    return {"bone_cv_pct": _kin.bone_length_variation(ctx.joints(), parents)}
+
+
+@register_metric
+def foot_skating(ctx: EvalContext) -> dict:
+    sk = get_skeleton(ctx.skeleton)
+    names = sk.joint_names
+    feet = [names.index(n) for n in ("FootLeft", "FootRight") if n in names]
+    if not feet:
+        return {"foot_skate": float("nan"), "contact_ratio": float("nan")}
+    return _kin.foot_skating(ctx.joints(), feet, ctx.fps)

@@ -1,0 +1,146 @@
+"""``python -m model_runtime.train --bench``: milliseconds per D step and per G step.
+
+Runs on random data of the given shape (no data set needed) and times, on the same networks and
+threads, (a) this trainer's steps and (b) the authors' formulation of the same step (D loss
+back-propagated through G, real / fake / interpolates through D separately, D weight gradients
+computed during the G step), and prints the ratio.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+
+from .loop import Trainer, build_models, gradient_penalty, make_critic, pick_device
+from .options import TrainOptions
+
+
+def _count(m: torch.nn.Module) -> int:
+    return sum(p.numel() for p in m.parameters())
+
+
+class _BenchTrainer(Trainer):
+    """A Trainer on in-memory random data (skips the npz)."""
+
+    def __init__(self, opts: TrainOptions, data: dict):
+        import copy
+
+        torch.set_num_threads(max(1, opts.threads))
+        self.opts, self.log = opts, print
+        self.device = pick_device(opts.device)
+        self.data = data
+        torch.manual_seed(opts.seed)
+        self.G, self.D, self.model_config_json = build_models(opts, data)
+        self.G.to(self.device).train()
+        self.D.to(self.device).train()
+        self.G_ema = copy.deepcopy(self.G).eval() if opts.ema > 0 else None
+        betas = (opts.beta1, opts.beta2)
+        self.optG = torch.optim.Adam(self.G.parameters(), lr=opts.lr, betas=betas, eps=opts.eps)
+        self.optD = torch.optim.Adam(self.D.parameters(), lr=opts.lr, betas=betas, eps=opts.eps)
+        self.critic = make_critic(self.D, opts.arch)
+        self.joint_rf = not any(
+            isinstance(m, torch.nn.modules.batchnorm._BatchNorm) for m in self.D.modules()
+        )
+        self.x = torch.from_numpy(data["x"]).to(self.device)
+        self.y = torch.from_numpy(data["y"]).to(self.device)
+        self.weights = torch.full((len(data["y"]),), 1.0 / len(data["y"]), device=self.device)
+        self.step = self.g_steps = 0
+        self.latent = opts.latent_dim
+
+    def authors_d_step(self):
+        real, y = self._batch()
+        z = torch.randn(real.shape[0], self.latent, device=self.device)
+        fake = self.G(z, y)  # not detached: the D loss back-propagates through G
+        d_real, d_fake = self.D(real, y), self.D(fake, y)
+        a = torch.rand(real.shape[0], 1, 1, 1, device=self.device)
+        interp = (a * real + (1 - a) * fake.detach()).requires_grad_(True)
+        out = self.D(interp, y)
+        (g,) = torch.autograd.grad(
+            out, interp, torch.ones_like(out), create_graph=True, retain_graph=True
+        )
+        gp = ((g.reshape(g.shape[0], -1).norm(2, dim=1) - 1) ** 2).mean()
+        loss = -d_real.mean() + d_fake.mean() + self.opts.lambda_gp * gp
+        self.optD.zero_grad()
+        loss.backward()
+        self.optD.step()
+
+    def authors_g_step(self):
+        _, y = self._batch()
+        z = torch.randn(y.shape[0], self.latent, device=self.device)
+        self.optG.zero_grad()
+        loss = -self.D(self.G(z, y), y).mean()
+        loss.backward()
+        self.optG.step()
+
+
+def _time(fn, reps: int, warmup: int = 2) -> float:
+    for _ in range(warmup):
+        fn()
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return 1000.0 * float(np.median(ts))
+
+
+def run_bench(opts: TrainOptions, n_classes: int = 9, t_size: int = 64, reps: int = 5,
+              authors: bool = True) -> dict:  # fmt: skip
+    v = 25
+    rng = np.random.default_rng(0)
+    data = {
+        "x": rng.uniform(-1, 1, (256, 3, t_size, v)).astype(np.float32),
+        "y": rng.integers(0, n_classes, 256).astype(np.int64),
+        "class_names": [f"class_{i}" for i in range(n_classes)],
+        "norm_min": -1.0,
+        "norm_max": 1.0,
+        "fps": 30.0,
+        "name": "bench",
+    }
+    tr = _BenchTrainer(opts, data)
+    res = {
+        "arch": opts.arch,
+        "widths": list(opts.widths),
+        "d_widths": list(opts.d_widths),
+        "batch": opts.batch,
+        "threads": torch.get_num_threads(),
+        "device": str(tr.device),
+        "params_G": _count(tr.G),
+        "params_D": _count(tr.D),
+        "ms_D_step": _time(tr.d_step, reps),
+        "ms_G_step": _time(tr.g_step, reps),
+    }
+    real, y = tr._batch()
+    with torch.no_grad():
+        res["ms_D_forward"] = _time(lambda: tr.critic(real, y), reps)
+        res["ms_D_forward_authors_form"] = _time(lambda: tr.D(real, y), reps)
+    res["ms_GP_only"] = _time(lambda: gradient_penalty(tr.critic, real.clone(), y).backward(), reps)
+    if authors:
+        res["ms_D_step_authors_form"] = _time(tr.authors_d_step, reps)
+        res["ms_G_step_authors_form"] = _time(tr.authors_g_step, reps)
+        res["speedup_D_step_same_net"] = res["ms_D_step_authors_form"] / res["ms_D_step"]
+    # per n_critic D steps one G step
+    per_d = res["ms_D_step"] + res["ms_G_step"] / opts.n_critic
+    res["ms_per_D_step_incl_G_share"] = per_d
+    res["speedup_vs_authors_1900ms"] = 1900.0 / per_d
+    return res
+
+
+def print_bench(res: dict) -> None:
+    print(
+        f"arch {res['arch']}  device {res['device']}  threads {res['threads']}  batch {res['batch']}"
+    )
+    print(f"widths G {res['widths']}  D {res['d_widths']}")
+    print(f"params G {res['params_G'] / 1e6:.2f} M  D {res['params_D'] / 1e6:.2f} M")
+    for k in ("ms_D_forward", "ms_D_forward_authors_form", "ms_GP_only", "ms_D_step", "ms_G_step", "ms_D_step_authors_form",
+              "ms_G_step_authors_form", "ms_per_D_step_incl_G_share"):  # fmt: skip
+        if k in res:
+            print(f"{k:28s} {res[k]:9.1f}")
+    if "speedup_D_step_same_net" in res:
+        print(
+            f"D step, authors' form / ours on the same nets: {res['speedup_D_step_same_net']:.2f}x"
+        )
+    print(f"vs the authors' 1.9 s per D step (full size, these 2 cores): "
+          f"{res['speedup_vs_authors_1900ms']:.2f}x")  # fmt: skip

@@ -1,0 +1,367 @@
+"""The conditional WGAN-GP trainer (torch, CPU or CUDA).
+
+Losses (Gulrajani et al. 2017, conditioned as in Kinetic-GAN):
+``L_D = -E[D(x|y)] + E[D(G(z,y)|y)] + λ E[(|∇_x̂ D(x̂|y)|_2 - 1)^2]`` with per-sample
+interpolates ``x̂ = a x + (1 - a) G(z,y)``, ``a ~ U(0,1)``, and the gradient norm taken over the
+whole input ``(C, T, V)``; ``L_G = -E[D(G(z,y)|y)]`` every ``n_critic``-th D step.
+
+Speed (same maths as the authors' loop, less work):
+- the fake batch for a D step is generated under ``no_grad`` (the authors back-propagate the D
+  loss through G and throw those gradients away);
+- when D has no batch-coupled layer (no BatchNorm), real and fake go through D as one batch;
+- the penalty's first-order gradient is taken with respect to the interpolates only
+  (``autograd.grad``), and the D loss and the penalty share one backward pass;
+- D's parameters are frozen during the G step, so no D weight gradients are computed there;
+- Kinetic-GAN's D is evaluated through :class:`.fast_critic.FastCritic` (the same function of the
+  same parameters, computed only where the authors' block keeps its outputs).
+
+Randomness: every draw (batches, z, noise, interpolation weights) comes from torch's global RNG,
+seeded once and saved in each checkpoint, so a resumed run continues the same stream.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from .options import TrainOptions
+from .state import load_carry_forward, load_train_state, save_carry_forward, save_train_state
+
+
+def pick_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def load_dataset(path: str | Path, split: str = "train") -> dict:
+    """The training arrays of an npz data set: x (N, C, T, V) float32, y (N,), metadata."""
+    with np.load(path, allow_pickle=False) as z:
+        missing = [k for k in ("x", "y", "class_names") if k not in z.files]
+        if missing:
+            raise ValueError(f"{path}: missing key(s) {missing} (have {sorted(z.files)})")
+        x = z["x"].astype(np.float32)
+        y = z["y"].astype(np.int64)
+        sel = np.ones(len(x), bool)
+        if split != "all" and "split" in z.files:
+            sel = z["split"].astype(str) == split
+        meta = {
+            "class_names": [str(c) for c in z["class_names"]],
+            "norm_min": z["norm_min"].tolist() if "norm_min" in z.files else None,
+            "norm_max": z["norm_max"].tolist() if "norm_max" in z.files else None,
+            "fps": float(np.asarray(z["fps"]).reshape(-1)[0]) if "fps" in z.files else 30.0,
+        }
+    if x.ndim != 4:
+        raise ValueError(f"{path}: x must be (N, C, T, V), got shape {x.shape}")
+    if not sel.any():
+        raise ValueError(f"{path}: no windows in split {split!r}")
+    return {"x": x[sel], "y": y[sel], **meta, "name": Path(path).stem}
+
+
+def build_models(opts: TrainOptions, data: dict) -> tuple[nn.Module, nn.Module, str]:
+    """G, D and the JSON of the config that rebuilds them (GeneratorConfig or CGANConfig)."""
+    n, c, t, v = data["x"].shape
+    k = len(data["class_names"])
+    if opts.arch == "cgan":
+        from ..baselines import CGANConfig, CGANDiscriminator, CGANGenerator
+
+        cfg = CGANConfig(n_classes=k, latent_dim=opts.latent_dim, channels=c, t_size=t, n_joints=v)
+        return CGANGenerator(cfg), CGANDiscriminator(cfg), json.dumps(cfg.to_dict())
+    from ..config import GeneratorConfig
+    from ..networks_torch import Discriminator, Generator
+
+    norm_min, norm_max = data["norm_min"], data["norm_max"]
+    if isinstance(norm_min, list) and len(norm_min) == 1:
+        norm_min, norm_max = norm_min[0], norm_max[0]
+    cfg = GeneratorConfig(
+        n_classes=k,
+        latent_dim=opts.latent_dim,
+        t_size=t,
+        mlp_dim=opts.mlp_dim,
+        channels=c,
+        skeleton="ntu25" if v == 25 else "h36m16",
+        widths=opts.widths,
+        d_widths=opts.d_widths,
+        class_names=data["class_names"],
+        fps=data["fps"],
+        norm_min=norm_min,
+        norm_max=norm_max,
+        dataset=data.get("name", ""),
+    )
+    return Generator(cfg), Discriminator(cfg), cfg.to_json()
+
+
+def make_critic(D: nn.Module, arch: str):
+    """The callable used for D in training: :class:`FastCritic` for Kinetic-GAN (same
+    parameters and outputs, a third of the arithmetic), D itself otherwise."""
+    if arch == "kinetic":
+        from .fast_critic import FastCritic
+
+        return FastCritic(D)
+    return D
+
+
+def _has_batchnorm(m: nn.Module) -> bool:
+    return any(isinstance(x, nn.modules.batchnorm._BatchNorm) for x in m.modules())
+
+
+def gradient_penalty(D, interp: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """``E[(|∇_x̂ D(x̂|y)|_2 - 1)^2]`` over the whole input of each sample; differentiable."""
+    interp = interp.requires_grad_(True)
+    out = D(interp, y)
+    (grad,) = torch.autograd.grad(out.sum(), interp, create_graph=True)
+    return ((grad.flatten(1).norm(2, dim=1) - 1.0) ** 2).mean()
+
+
+class Trainer:
+    """Owns G, D, optimisers, data and the step counter; :meth:`run` trains to ``opts.steps``."""
+
+    def __init__(self, opts: TrainOptions, resume: bool = False, log=print):
+        self.opts = opts
+        self.log = log
+        torch.set_num_threads(max(1, opts.threads))
+        self.device = pick_device(opts.device)
+        self.out = Path(opts.out)
+        self.data = load_dataset(opts.data, opts.split)
+        torch.manual_seed(opts.seed)
+        if self.device.type == "cuda":
+            torch.cuda.manual_seed_all(opts.seed)
+        self.G, self.D, self.model_config_json = build_models(opts, self.data)
+        if opts.init_from:
+            cf = load_carry_forward(opts.init_from)
+            self.G.load_state_dict(cf["G"])
+            self.D.load_state_dict(cf["D"])
+            log(f"initialised G and D from {opts.init_from} (trained {cf['step']} steps there)")
+        self.G.to(self.device).train()
+        self.D.to(self.device).train()
+        self.G_ema = copy.deepcopy(self.G).eval() if opts.ema > 0 else None
+        if self.G_ema is not None:
+            self.G_ema.requires_grad_(False)
+        betas = (opts.beta1, opts.beta2)
+        self.optG = torch.optim.Adam(self.G.parameters(), lr=opts.lr, betas=betas, eps=opts.eps)
+        self.optD = torch.optim.Adam(self.D.parameters(), lr=opts.lr, betas=betas, eps=opts.eps)
+        self.critic = make_critic(self.D, opts.arch)
+        self.joint_rf = not _has_batchnorm(self.D)
+        self.x = torch.from_numpy(self.data["x"]).to(self.device)
+        self.y = torch.from_numpy(self.data["y"]).to(self.device)
+        counts = np.bincount(self.data["y"], minlength=len(self.data["class_names"]))
+        w = (1.0 / counts[self.data["y"]]) if opts.balance else np.ones(len(self.data["y"]))
+        self.weights = torch.from_numpy(w / w.sum()).to(self.device)
+        self.step = 0
+        self.g_steps = 0
+        self._elapsed_before = 0.0
+        self._t_start = time.time()
+        self._stop_reason = ""
+        self.latent = opts.latent_dim
+        if resume and (self.out / "last.pt").exists():
+            self._resume(self.out / "last.pt")
+
+    # -- state --------------------------------------------------------------------------------
+
+    def elapsed(self) -> float:
+        return self._elapsed_before + (time.time() - self._t_start)
+
+    def _resume(self, path: Path) -> None:
+        st = load_train_state(path)
+        if st["model_config_json"] != self.model_config_json or st["arch"] != self.opts.arch:
+            raise ValueError(f"{path}: model configuration differs from the options given")
+        self.G.load_state_dict(st["G"])
+        self.D.load_state_dict(st["D"])
+        if self.G_ema is not None:
+            self.G_ema.load_state_dict(st.get("G_ema", st["G"]))
+        self.optG.load_state_dict(st["optG"])
+        self.optD.load_state_dict(st["optD"])
+        torch.set_rng_state(st["rng_cpu"])
+        if "rng_cuda" in st and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(st["rng_cuda"])
+        self.step, self.g_steps = int(st["step"]), int(st["g_steps"])
+        self._elapsed_before = float(st.get("elapsed", 0.0))
+        self.log(f"resumed {path} at step {self.step}")
+
+    def save(self) -> None:
+        save_train_state(self.out / "last.pt", self)
+
+    def export_weights(self) -> dict[str, torch.Tensor]:
+        """The generator weights to export: the EMA copy when enabled, else G."""
+        return (self.G_ema or self.G).state_dict()
+
+    # -- one step -----------------------------------------------------------------------------
+
+    def _batch(self) -> tuple[torch.Tensor, torch.Tensor]:
+        idx = torch.multinomial(self.weights, self.opts.batch, replacement=True)
+        return self.x[idx], self.y[idx]
+
+    def d_step(self) -> dict[str, float]:
+        real, y = self._batch()
+        b = real.shape[0]
+        z = torch.randn(b, self.latent, device=self.device)
+        with torch.no_grad():
+            fake = self.G(z, y)
+        a = torch.rand(b, 1, 1, 1, device=self.device)
+        interp = torch.lerp(fake, real, a)  # a * real + (1 - a) * fake
+        if self.joint_rf:
+            out = self.critic(torch.cat([real, fake]), torch.cat([y, y]))
+            d_real, d_fake = out[:b], out[b:]
+        else:
+            d_real, d_fake = self.critic(real, y), self.critic(fake, y)
+        gp = gradient_penalty(self.critic, interp, y)
+        wdist = d_real.mean() - d_fake.mean()
+        loss = -wdist + self.opts.lambda_gp * gp
+        self.optD.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optD.step()
+        return {"d_loss": loss.item(), "gp": gp.item(), "wdist": wdist.item()}
+
+    def g_step(self) -> dict[str, float]:
+        _, y = self._batch()
+        z = torch.randn(y.shape[0], self.latent, device=self.device)
+        self.D.requires_grad_(False)
+        try:
+            loss = -self.critic(self.G(z, y), y).mean()
+            self.optG.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optG.step()
+        finally:
+            self.D.requires_grad_(True)
+        if self.G_ema is not None:
+            self._update_ema()
+        self.g_steps += 1
+        return {"g_loss": loss.item()}
+
+    @torch.no_grad()
+    def _update_ema(self) -> None:
+        beta = self.opts.ema
+        for pe, p in zip(self.G_ema.parameters(), self.G.parameters()):
+            pe.lerp_(p, 1.0 - beta)
+        for be, b in zip(self.G_ema.buffers(), self.G.buffers()):
+            be.copy_(b)
+
+    def train_step(self) -> dict[str, float]:
+        rec = self.d_step()
+        self.step += 1
+        if self.step % self.opts.n_critic == 0:
+            rec.update(self.g_step())
+        return rec
+
+    # -- the loop -----------------------------------------------------------------------------
+
+    def _install_signals(self):
+        def handler(signum, _frame):
+            self._stop_reason = signal.Signals(signum).name
+
+        old = {}
+        for s in (signal.SIGINT, signal.SIGTERM):
+            try:
+                old[s] = signal.signal(s, handler)
+            except ValueError:  # not the main thread
+                pass
+        return old
+
+    def run(self, steps: int | None = None, progress: bool = True) -> str:
+        """Train until ``steps`` total D steps (default ``opts.steps``), a signal or the time
+        limit; checkpoint on the way out. Returns why it stopped."""
+        from .plots import write_run_pngs
+
+        target = self.opts.steps if steps is None else steps
+        self.out.mkdir(parents=True, exist_ok=True)
+        logf = self.out / "log.jsonl"
+        _truncate_log(logf, self.step)
+        old = self._install_signals()
+        acc: dict[str, list[float]] = {}
+        t_run = time.time()
+        step0 = self.step
+        bar = _Progress(target, enabled=progress)
+        reason = "done"
+        try:
+            with open(logf, "a", encoding="utf-8") as lf:
+                while self.step < target:
+                    rec = self.train_step()
+                    for k, v in rec.items():
+                        acc.setdefault(k, []).append(v)
+                    rate = (self.step - step0) / max(time.time() - t_run, 1e-9)
+                    if self.step % self.opts.log_every == 0 or self.step == target:
+                        line = {k: float(np.mean(v)) for k, v in acc.items()}
+                        line.update(step=self.step, g_steps=self.g_steps, time=self.elapsed())
+                        lf.write(json.dumps(line) + "\n")
+                        lf.flush()
+                        bar.update(self.step, line, rate)
+                        acc = {}
+                    if self.step % self.opts.ckpt_every == 0:
+                        self.save()
+                    if self.opts.sample_every and self.step % self.opts.sample_every == 0:
+                        write_run_pngs(self)
+                    if self._stop_reason:
+                        reason = self._stop_reason
+                        break
+                    lim = self.opts.time_limit
+                    if lim and time.time() - self._t_start > lim:
+                        reason = "time limit"
+                        break
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+            self.save()
+            bar.close()
+        if self.opts.sample_every:
+            write_run_pngs(self)
+        self.log(f"stopped at step {self.step} ({reason}); checkpoint {self.out / 'last.pt'}")
+        return reason
+
+    def carry_forward(self, path: str | Path) -> None:
+        save_carry_forward(path, self)
+
+
+def _truncate_log(path: Path, step: int) -> None:
+    """Drop log lines past ``step`` (left by a run that died after its last checkpoint)."""
+    if not path.exists():
+        return
+    keep = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            if json.loads(line).get("step", 0) <= step:
+                keep.append(line)
+        except json.JSONDecodeError:
+            continue
+    path.write_text("".join(k + "\n" for k in keep), encoding="utf-8")
+
+
+class _Progress:
+    """A one-line progress bar on a terminal; plain lines every ~30 s otherwise (log files)."""
+
+    def __init__(self, total: int, enabled: bool = True):
+        self.total, self.enabled = total, enabled
+        self.tty = sys.stderr.isatty()
+        self.last = 0.0
+
+    def update(self, step: int, rec: dict, rate: float) -> None:
+        if not self.enabled:
+            return
+        now = time.time()
+        if not self.tty and now - self.last < 30 and step < self.total:
+            return
+        self.last = now
+        frac = step / max(self.total, 1)
+        eta = (self.total - step) / rate if rate > 0 else math.inf
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        losses = " ".join(
+            f"{k} {rec[k]:+.3f}" for k in ("d_loss", "g_loss", "wdist", "gp") if k in rec
+        )
+        msg = f"[{bar}] {step}/{self.total} {rate:.2f} it/s eta {eta / 60:.1f} min {losses}"
+        if self.tty:
+            sys.stderr.write("\r" + msg)
+        else:
+            sys.stderr.write(msg + "\n")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.tty:
+            sys.stderr.write("\n")

@@ -1,0 +1,57 @@
+"""Training options (one dataclass; the CLI maps onto it one to one)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, fields
+
+from ..config import AUTHORS_D_WIDTHS, AUTHORS_WIDTHS
+
+
+@dataclass
+class TrainOptions:
+    data: str = ""  # npz data set (keys x, y, class_names, norm_min, norm_max, fps, split)
+    out: str = "runs/train"  # run folder: last.pt, log.jsonl, PNGs
+    arch: str = "kinetic"  # "kinetic" (Kinetic-GAN) or "cgan" (the MLP baseline)
+    steps: int = 20000  # total critic (D) steps; a G step follows every n_critic-th one
+    batch: int = 32  # batch size
+    lr: float = 2e-4  # Adam learning rate (G and D)
+    beta1: float = 0.5  # Adam beta1
+    beta2: float = 0.999  # Adam beta2
+    eps: float = 1e-8  # Adam epsilon
+    n_critic: int = 5  # D steps per G step
+    lambda_gp: float = 10.0  # gradient-penalty weight
+    ema: float = 0.0  # EMA decay of G weights per G step (0 = off; e.g. 0.999)
+    latent_dim: int = 512  # z size
+    mlp_dim: int = 4  # mapping-network depth
+    widths: tuple[int, ...] = AUTHORS_WIDTHS  # generator block widths 0..4
+    d_widths: tuple[int, ...] = AUTHORS_D_WIDTHS  # discriminator block widths 0..5
+    balance: bool = True  # class-balanced batches (else uniform over windows)
+    split: str = "train"  # which windows to train on ("train" or "all")
+    seed: int = 0  # seeds every random draw of the run
+    device: str = "auto"  # "auto" (cuda if present), "cpu", "cuda"
+    threads: int = 2  # torch CPU threads
+    ckpt_every: int = 500  # write last.pt every this many D steps (and on SIGINT/SIGTERM)
+    sample_every: int = 2000  # contact sheet + loss curve every this many D steps (0 = off)
+    log_every: int = 25  # jsonl line every this many D steps
+    time_limit: float = 0.0  # stop (with a checkpoint) after this many seconds of this process
+    init_from: str = ""  # start from G/D weights of a carry-forward file (fresh optimisers)
+
+    def __post_init__(self):
+        self.widths = tuple(int(w) for w in self.widths)
+        self.d_widths = tuple(int(w) for w in self.d_widths)
+        if self.arch not in ("kinetic", "cgan"):
+            raise ValueError(f"TrainOptions.arch: expected 'kinetic' or 'cgan', got {self.arch!r}")
+        if self.n_critic < 1 or self.batch < 2 or self.steps < 0:
+            raise ValueError("TrainOptions: n_critic >= 1, batch >= 2, steps >= 0 required")
+
+    def to_json(self) -> str:
+        d = asdict(self)
+        d["widths"], d["d_widths"] = list(self.widths), list(self.d_widths)
+        return json.dumps(d, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> TrainOptions:
+        d = json.loads(text)
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in known})

@@ -1,0 +1,92 @@
+"""Export a trained run to our checkpoint format and load it back with both backends."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT = REPO / "models" / "cmu_default.safetensors"
+
+
+@pytest.fixture
+def tiny_run(tmp_path):
+    pytest.importorskip("torch")
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_train import opts
+
+    from model_runtime.train import Trainer
+
+    tr = Trainer(opts(tmp_path, ema=0.5), log=lambda *_: None)
+    tr.run(steps=4, progress=False)
+    return tr
+
+
+def test_export_load_generate_round_trip_both_backends(tiny_run, tmp_path):
+    import torch
+
+    from model_runtime import load_generator
+    from model_runtime.export import export_generator, main
+
+    dst = tmp_path / "tiny.safetensors"
+    assert main([str(Path(tiny_run.opts.out) / "last.pt"), str(dst)]) == 0
+    g_np = load_generator(dst, backend="numpy")
+    g_t = load_generator(dst, backend="torch")
+    assert g_np.classes == g_t.classes == ["sway", "rise"]
+    seeds = [11, 12, 13, 14]
+    a = g_np.generate([0, 1, 1, 0], seeds=seeds)
+    b = g_t.generate([0, 1, 1, 0], seeds=seeds)
+    assert a.shape == (4, 3, 16, 25)
+    assert np.abs(a - b).max() < 1e-5
+    # the exported weights are the EMA copy, evaluated in eval mode
+    ema = tiny_run.G_ema
+    z = np.random.default_rng(0).normal(size=(4, 16)).astype(np.float32)
+    noise = [np.zeros((4, 1, t, v), np.float32) for t, v in g_np.noise_shapes()]
+    with torch.no_grad():
+        ref = ema.eval()(torch.from_numpy(z), torch.tensor([0, 1, 1, 0]), noise=noise).numpy()
+    assert np.abs(g_np.generate([0, 1, 1, 0], z=z, noise=noise) - ref).max() < 1e-5
+    # truncation works from the stored w_mean; metres use the data set's normalisation
+    assert g_np.w_mean.shape == (1, 18)
+    labels = [0, 1, 1, 0]
+    assert np.abs(g_np.generate(labels, seeds=seeds, psi=1.0) - a).max() == 0.0
+    assert np.abs(g_np.generate(labels, seeds=seeds, psi=0.5) - a).max() > 1e-6
+    j = g_np.to_joints(a)
+    assert np.allclose(j, (a.transpose(0, 2, 3, 1) + 1) / 2 * 4.0 - 2.0, atol=1e-6)
+    # the raw G differs from its EMA copy
+    raw = export_generator(
+        Path(tiny_run.opts.out) / "last.pt", tmp_path / "raw.safetensors", raw=True
+    )
+    assert (
+        np.abs(load_generator(raw, backend="numpy").generate([0, 1, 1, 0], seeds=seeds) - a).max()
+        > 1e-6
+    )
+
+
+def test_export_refuses_a_baseline_run(tmp_path):
+    pytest.importorskip("torch")
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_train import opts
+
+    from model_runtime.export import export_generator
+    from model_runtime.train import Trainer
+
+    tr = Trainer(opts(tmp_path, arch="cgan"), log=lambda *_: None)
+    tr.run(steps=2, progress=False)
+    with pytest.raises(ValueError, match="cgan"):
+        export_generator(Path(tr.opts.out) / "last.pt", tmp_path / "x.safetensors")
+
+
+@pytest.mark.skipif(not DEFAULT.exists(), reason="the bundled model is not in this checkout")
+def test_bundled_default_model_loads_without_torch():
+    from model_runtime import load_generator
+
+    g = load_generator("default", backend="numpy")
+    assert DEFAULT.stat().st_size <= 25 * 1024 * 1024
+    assert len(g.classes) >= 2 and g.config.dataset
+    out = g.generate(list(range(len(g.classes))), seeds=list(range(len(g.classes))))
+    assert out.shape[1:] == (3, g.config.t_size, 25) and np.isfinite(out).all()
+    assert np.abs(out).max() <= 1.0
+    j = g.to_joints(out)
+    height = j[..., 2].max(axis=(1, 2)) - j[..., 2].min(axis=(1, 2))
+    assert ((height > 0.5) & (height < 3.0)).all()  # human-sized, in metres

@@ -1,0 +1,144 @@
+"""Metrics on sets whose answer is known (numpy only; runs without torch)."""
+
+import numpy as np
+import pytest
+
+from model_runtime.metrics import EvalContext, calc_metric, calc_metrics, list_metrics
+from model_runtime.metrics.fid import diversity, frechet_distance, multimodality
+from model_runtime.metrics.kinematics import bone_length_variation, foot_skating
+from model_runtime.metrics.mmd import authors_mmd, bandwidths, mmd_rbf, per_class_mmd
+from model_runtime.skeletons import get_skeleton
+
+
+def clips(rng, n, shift=0.0, t=16):
+    """(N, 3, T, 25) smooth random motion: per-clip offsets plus a slow sinusoid."""
+    base = rng.normal(0, 0.3, (n, 3, 1, 25))
+    tt = np.linspace(0, np.pi, t).reshape(1, 1, t, 1)
+    amp = rng.normal(0, 0.2, (n, 3, 1, 1))
+    return (base + amp * np.sin(tt) + shift).astype(np.float32)
+
+
+def test_mmd_same_distribution_near_zero_shift_clearly_more():
+    rng = np.random.default_rng(0)
+    a, b = clips(rng, 60), clips(rng, 60)
+    c = clips(rng, 60, shift=0.3)
+    y = np.arange(60) % 3
+    bw = bandwidths(a)
+    same = per_class_mmd(a, y, b, y, bw)
+    shifted = per_class_mmd(a, y, c, y, bw)
+    for key in ("mmd_a", "mmd_s"):
+        assert same[key] < 0.1
+        assert shifted[key] > 3 * same[key] + 0.1
+    assert set(same["mmd_a_per_class"]) == {0, 1, 2}
+
+
+def test_mmd_rbf_of_identical_sets_is_zero_and_symmetric():
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(30, 5))
+    y = rng.normal(size=(40, 5)) + 1.0
+    assert mmd_rbf(x, x, 2.0) == pytest.approx(0.0, abs=1e-7)
+    assert mmd_rbf(x, y, 2.0) == pytest.approx(mmd_rbf(y, x, 2.0), rel=1e-9)
+    with pytest.raises(ValueError):
+        mmd_rbf(x[:1], y, 2.0)
+
+
+def test_authors_variant_uses_only_the_first_clip_per_class():
+    rng = np.random.default_rng(2)
+    a, b = clips(rng, 20), clips(rng, 20)
+    y = np.arange(20) % 2
+    base = authors_mmd(a, y, b, y)
+    b2 = b.copy()
+    b2[2:] += 5.0  # every clip except the first of each class (indices 0 and 1)
+    assert authors_mmd(a, y, b2, y) == base
+    b3 = b.copy()
+    b3[0] += 1.0
+    assert authors_mmd(a, y, b3, y)["mmd_s_authors"] > base["mmd_s_authors"]
+
+
+def test_fid_of_a_set_with_itself_is_zero_and_known_gaussians():
+    rng = np.random.default_rng(3)
+    f = rng.normal(size=(4000, 8))
+    assert frechet_distance(f, f) == pytest.approx(0.0, abs=1e-6)
+    # N(0, I) vs N(m, 4 I) in d = 8: |m|^2 + d (1 + 4 - 2 * 2) = |m|^2 + 8
+    m = np.full(8, 0.5)
+    g = 2.0 * rng.normal(size=(4000, 8)) + m
+    assert frechet_distance(f, g) == pytest.approx(8 * 0.25 + 8, rel=0.08)
+
+
+def test_diversity_and_multimodality_scale_with_spread():
+    rng = np.random.default_rng(4)
+    f = rng.normal(size=(400, 16))
+    y = np.arange(400) % 4
+    d1, d2 = diversity(f), diversity(2 * f)
+    assert d2 == pytest.approx(2 * d1)
+    assert d1 == pytest.approx(np.sqrt(2 * 16), rel=0.1)  # E|a - b| for N(0, I), d = 16
+    # classes far apart: diversity grows, within-class multimodality does not
+    g = f + 10.0 * np.eye(16)[y]
+    assert diversity(g) > 2 * d1
+    assert multimodality(g, y) == pytest.approx(multimodality(f, y))
+
+
+def rigid_walk(n=4, t=30, fps=30.0, speed=0.0):
+    """(N, T, 25, 3) metres: a rigid pose translated along x at ``speed`` m/s."""
+    rng = np.random.default_rng(5)
+    pose = rng.uniform(-0.3, 0.3, (25, 3))
+    pose[:, 2] += 1.0
+    sk = get_skeleton("ntu25")
+    for foot in (sk.joint_names.index("FootLeft"), sk.joint_names.index("FootRight")):
+        pose[foot, 2] = 0.01
+    x = np.repeat(pose[None, None], t, 1).repeat(n, 0)
+    x[..., 0] += speed * np.arange(t).reshape(1, t, 1) / fps
+    return x
+
+
+def test_bone_length_variation():
+    parents = get_skeleton("ntu25").parents
+    j = rigid_walk(speed=1.0)
+    assert bone_length_variation(j, parents) == pytest.approx(0.0, abs=1e-9)
+    k = j.copy()
+    k[:, ::2, 3] += 0.1  # the head jumps every other frame
+    assert bone_length_variation(k, parents) > 0.3
+
+
+def test_foot_skating_is_the_sliding_speed_of_planted_feet():
+    sk = get_skeleton("ntu25")
+    feet = [sk.joint_names.index("FootLeft"), sk.joint_names.index("FootRight")]
+    assert foot_skating(rigid_walk(speed=0.0), feet, 30.0)["foot_skate"] == pytest.approx(0.0)
+    res = foot_skating(rigid_walk(speed=0.8), feet, 30.0)
+    assert res["foot_skate"] == pytest.approx(0.8, rel=1e-6)
+    assert res["contact_ratio"] == 1.0
+    lifted = rigid_walk(speed=0.8)
+    lifted[:, :, feet, 2] = 0.5
+    assert foot_skating(lifted, feet, 30.0)["contact_ratio"] == 0.0
+
+
+def test_registry_runs_every_metric_with_a_classifier_stand_in():
+    rng = np.random.default_rng(6)
+    ref, cmp_ = clips(rng, 40), clips(rng, 40)
+    y = np.arange(40) % 2
+
+    def embed(x):  # a fixed linear feature map stands in for the classifier here
+        f = x.reshape(len(x), -1)[:, :12].astype(np.float64)
+        return f, np.stack([f[:, 0], -f[:, 0]], 1)
+
+    ctx = EvalContext(ref=ref, ref_y=y, clips=cmp_, clips_y=y, norm_min=-2.0, norm_max=2.0,
+                      fps=30.0, embed=embed)  # fmt: skip
+    names = list_metrics()
+    assert {
+        "mmd",
+        "mmd_authors",
+        "fid",
+        "accuracy",
+        "diversity",
+        "bone_variation",
+        "foot_skating",
+    } <= set(names)
+    res = calc_metrics(names, ctx)
+    for key in ("mmd_a", "mmd_s", "mmd_a_authors", "fid", "accuracy", "diversity",
+                "multimodality", "bone_cv_pct", "foot_skate"):  # fmt: skip
+        assert np.isfinite(res[key]), key
+    with pytest.raises(ValueError, match="unknown metric"):
+        calc_metric("nope", ctx)
+    no_clf = EvalContext(ref=ref, ref_y=y, clips=cmp_, clips_y=y, norm_min=-2.0, norm_max=2.0)
+    with pytest.raises(RuntimeError, match="classifier"):
+        calc_metric("fid", no_clf)

@@ -1,0 +1,58 @@
+"""The ST-GCN feature classifier and the evaluation command (torch)."""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+
+def test_classifier_learns_separable_classes_and_round_trips(tmp_path):
+    from model_runtime.metrics.classifier import load_classifier, save_classifier, train_classifier
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_train import tiny_dataset
+
+    d = np.load(tiny_dataset(tmp_path / "tiny.npz", n=64))
+    tr = d["split"] == "train"
+    clf = train_classifier(d["x"][tr], d["y"][tr], 2, epochs=10, batch=16, log=None)
+    feats, logits = clf.embed(d["x"][~tr])
+    assert feats.shape == (int((~tr).sum()), 64)
+    assert (logits.argmax(1) == d["y"][~tr]).mean() >= 0.9
+    save_classifier(clf, tmp_path / "clf.pt", {"data": "tiny"})
+    clf2, meta = load_classifier(tmp_path / "clf.pt")
+    assert meta["data"] == "tiny" and meta["n_classes"] == 2
+    assert np.allclose(clf2.embed(d["x"][~tr])[0], feats, atol=1e-6)
+
+
+def test_evaluate_command_rows_and_json(tmp_path):
+    from model_runtime.evaluate import main
+    from model_runtime.export import export_generator
+    from model_runtime.train import Trainer
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_train import opts
+
+    o = opts(tmp_path, steps=4)
+    Trainer(o, log=lambda *_: None).run(progress=False)
+    model = export_generator(Path(o.out) / "last.pt", tmp_path / "m.safetensors")
+    ob = opts(tmp_path, steps=4, arch="cgan", out=str(tmp_path / "cgan"))
+    Trainer(ob, log=lambda *_: None).run(progress=False)
+    out = tmp_path / "eval.json"
+    args = ["--data", o.data, "--split", "test", "--model", str(model), "--name", "kinetic",
+            "--model", str(Path(ob.out) / "last.pt"), "--name", "cgan",
+            "--classifier", str(tmp_path / "clf.pt"), "--classifier-epochs", "2",
+            "--out", str(out), "--threads", "1"]  # fmt: skip
+    assert main(args) == 0
+    res = json.loads(out.read_text())
+    names = [r["name"] for r in res["rows"]]
+    assert names == ["real train vs test (floor)", "kinetic", "cgan"]
+    floor, kin, cg = res["rows"]
+    assert floor["n"] == kin["n"] == cg["n"] == sum(res["compared_per_class"].values())
+    # an untrained generator is far from the data; the real train windows are close
+    assert kin["mmd_s"] > floor["mmd_s"] and kin["fid"] > floor["fid"]
+    assert "| kinetic |" in res["table_markdown"]
+    assert (tmp_path / "clf.pt").exists()

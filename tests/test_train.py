@@ -1,0 +1,190 @@
+"""The WGAN-GP trainer: learning happens, resume is exact (also after SIGTERM), the fast critic
+is the authors' discriminator, and pictures are written."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from model_runtime.train import Trainer, TrainOptions, gradient_penalty  # noqa: E402
+from model_runtime.train.state import load_train_state  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = dict(widths=(16, 16, 8, 8, 8), d_widths=(4, 8, 8, 16, 16, 16), latent_dim=16, mlp_dim=2)
+
+
+def tiny_dataset(path: Path, n: int = 48, t: int = 16, seed: int = 0) -> Path:
+    """Two classes of simple motion in [-1, 1]: class 0 sways along x, class 1 rises along z."""
+    rng = np.random.default_rng(seed)
+    base = rng.uniform(-0.3, 0.3, (1, 3, 1, 25))
+    y = np.arange(n) % 2
+    ph = rng.uniform(0, 2 * np.pi, (n, 1, 1, 1))
+    tt = np.linspace(0, 2 * np.pi, t).reshape(1, 1, t, 1)
+    x = np.repeat(base, n, 0) + 0.02 * rng.normal(size=(n, 3, t, 25))
+    x[y == 0, 0] += 0.4 * np.sin(tt[0, 0] + ph[y == 0, 0])
+    x[y == 1, 2] += 0.4 * (tt[0, 0] / (2 * np.pi))
+    split = np.where(np.arange(n) < int(0.75 * n), "train", "test")
+    np.savez(
+        path,
+        x=np.clip(x, -1, 1).astype(np.float32),
+        y=y.astype(np.int64),
+        class_names=np.array(["sway", "rise"]),
+        norm_min=np.array([-2.0]),
+        norm_max=np.array([2.0]),
+        fps=np.array([30.0]),
+        split=split,
+    )
+    return path
+
+
+def opts(tmp_path, **kw) -> TrainOptions:
+    data = tmp_path / "tiny.npz"
+    if not data.exists():
+        tiny_dataset(data)
+    base = dict(data=str(data), out=str(tmp_path / "run"), batch=8, n_critic=2, threads=1,
+                sample_every=0, ckpt_every=1000, log_every=1, seed=3, **TINY)  # fmt: skip
+    base.update(kw)
+    return TrainOptions(**base)
+
+
+def state_tensors(tr: Trainer) -> dict:
+    out = {f"G.{k}": v for k, v in tr.G.state_dict().items()}
+    out.update({f"D.{k}": v for k, v in tr.D.state_dict().items()})
+    if tr.G_ema is not None:
+        out.update({f"E.{k}": v for k, v in tr.G_ema.state_dict().items()})
+    for name, opt in (("oG", tr.optG), ("oD", tr.optD)):
+        for pid, st in opt.state_dict()["state"].items():
+            for k, v in st.items():
+                out[f"{name}.{pid}.{k}"] = v
+    return out
+
+
+def assert_same_state(a: Trainer, b: Trainer, atol=1e-6):
+    sa, sb = state_tensors(a), state_tensors(b)
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        assert torch.allclose(sa[k].float(), sb[k].float(), atol=atol, rtol=1e-5), k
+
+
+def test_training_reduces_d_loss_and_changes_g(tmp_path):
+    # a larger learning rate than the paper's 2e-4: the tiny critic must move within 40 steps
+    tr = Trainer(opts(tmp_path, lr=1e-3), log=lambda *_: None)
+    g0 = {k: v.clone() for k, v in tr.G.state_dict().items()}
+    d_losses = [tr.train_step()["d_loss"] for _ in range(40)]
+    # at initialisation the critic's input gradient is ~0, so the penalty dominates (~λ)
+    assert d_losses[0] > 5.0
+    assert np.mean(d_losses[-5:]) < 0.5 * np.mean(d_losses[:3])
+    changed = [
+        k
+        for k, v in tr.G.state_dict().items()
+        if v.dtype.is_floating_point and not torch.equal(v, g0[k])
+    ]
+    assert "mlp.mlp.0.weight" in changed and "st_gcn_networks.6.tcn.0.weight" in changed
+    assert tr.g_steps == 20
+
+
+def test_resume_is_exact(tmp_path):
+    k = 5
+    straight = Trainer(opts(tmp_path, out=str(tmp_path / "a"), ema=0.9), log=lambda *_: None)
+    straight.run(steps=2 * k, progress=False)
+    first = Trainer(opts(tmp_path, out=str(tmp_path / "b"), ema=0.9), log=lambda *_: None)
+    first.run(steps=k, progress=False)
+    assert load_train_state(tmp_path / "b" / "last.pt")["step"] == k
+    second = Trainer(
+        opts(tmp_path, out=str(tmp_path / "b"), ema=0.9), resume=True, log=lambda *_: None
+    )
+    assert second.step == k
+    second.run(steps=2 * k, progress=False)
+    assert second.step == straight.step == 2 * k
+    assert_same_state(straight, second)
+    rows = [json.loads(s) for s in (tmp_path / "b" / "log.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in rows] == list(range(1, 2 * k + 1))
+
+
+def test_resume_after_sigterm_matches_uninterrupted_run(tmp_path):
+    total = 40
+    o = opts(tmp_path, out=str(tmp_path / "killed"), steps=total, log_every=1)
+    cmd = [sys.executable, "-m", "model_runtime.train", "--data", o.data, "--out", o.out,
+           "--steps", str(total), "--batch", "8", "--n-critic", "2", "--threads", "1",
+           "--sample-every", "0", "--ckpt-every", "1000", "--log-every", "1", "--seed", "3",
+           "--widths", "16,16,8,8,8", "--d-widths", "4,8,8,16,16,16", "--latent-dim", "16",
+           "--mlp-dim", "2"]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen(
+        cmd, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT
+    )
+    log = Path(o.out) / "log.jsonl"
+    deadline = time.time() + 90
+    while time.time() < deadline and not (log.exists() and log.read_text().count("\n") >= 3):
+        assert proc.poll() is None, proc.stdout.read().decode()
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    out = proc.communicate(timeout=60)[0].decode()
+    assert proc.returncode == 0, out
+    stopped = load_train_state(Path(o.out) / "last.pt")["step"]
+    assert 3 <= stopped < total, out
+    resumed = Trainer(o, resume=True, log=lambda *_: None)
+    resumed.run(progress=False)
+    straight = Trainer(
+        opts(tmp_path, out=str(tmp_path / "straight"), steps=total), log=lambda *_: None
+    )
+    straight.run(progress=False)
+    assert_same_state(straight, resumed)
+
+
+def test_fast_critic_equals_discriminator():
+    from model_runtime.config import GeneratorConfig
+    from model_runtime.networks_torch import Discriminator
+    from model_runtime.train.fast_critic import FastCritic
+
+    torch.manual_seed(0)
+    cfg = GeneratorConfig(n_classes=5, t_size=32, d_widths=(6, 8, 12, 16, 20, 24))
+    D = Discriminator(cfg)
+    with torch.no_grad():
+        for p in D.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    fast = FastCritic(D)
+    x = torch.rand(4, 3, 32, 25) * 2 - 1
+    y = torch.tensor([0, 4, 2, 2])
+    assert torch.allclose(D(x, y), fast(x, y), atol=1e-6)
+
+    def grads(f):
+        pen = gradient_penalty(f, x.clone(), y)
+        gs = torch.autograd.grad(pen, list(D.parameters()), allow_unused=True)
+        return pen, [torch.zeros_like(p) if g is None else g for g, p in zip(gs, D.parameters())]
+
+    p1, g1 = grads(D)
+    p2, g2 = grads(fast)
+    assert torch.allclose(p1, p2, rtol=1e-5)
+    for a, b in zip(g1, g2):
+        assert torch.allclose(a, b, atol=1e-6, rtol=1e-4)
+
+
+def test_run_writes_log_checkpoint_and_pictures(tmp_path):
+    from model_runtime.data.preview import read_png_size
+
+    tr = Trainer(opts(tmp_path, sample_every=4, steps=8), log=lambda *_: None)
+    assert tr.run(progress=False) == "done"
+    run = Path(tr.opts.out)
+    assert read_png_size(run / "loss.png")[0] > 0
+    assert read_png_size(run / "samples_0000004.png") == read_png_size(run / "samples_last.png")
+    assert len((run / "log.jsonl").read_text().splitlines()) == 8
+    assert load_train_state(run / "last.pt")["step"] == 8
+
+
+def test_cgan_baseline_trains(tmp_path):
+    tr = Trainer(opts(tmp_path, arch="cgan", latent_dim=16), log=lambda *_: None)
+    g0 = [p.clone() for p in tr.G.parameters()]
+    losses = [tr.train_step()["d_loss"] for _ in range(20)]
+    assert np.mean(losses[-5:]) < np.mean(losses[:3])
+    assert any(not torch.equal(a, b) for a, b in zip(g0, tr.G.parameters()))
+    x = tr.G(torch.randn(3, 16), torch.tensor([0, 1, 1]))
+    assert x.shape == (3, 3, 16, 25) and float(x.detach().abs().max()) <= 1.0
