@@ -105,6 +105,10 @@ def suggest(context, obj: bpy.types.Object):
     return detect(obj)
 
 
+def clear_cache() -> None:
+    _detected.clear()
+
+
 def fill_rows(settings, obj: bpy.types.Object, preset, confidence: float | None = None) -> None:
     """Show ``preset`` in the mapping editor, for ``obj``."""
     settings.mapping.clear()

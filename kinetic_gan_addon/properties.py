@@ -141,6 +141,8 @@ def register():
 
 
 def unregister():
+    runtime.clear_cache()  # loaded generators can be large
+    mapping.clear_cache()
     del bpy.types.Scene.kinetic_gan
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)
