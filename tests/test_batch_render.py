@@ -460,3 +460,20 @@ def test_blender_entry_script_dry_run(setup):
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "S001P001R001A002" in proc.stdout and not out.exists()
+
+
+def test_bench_command(setup):
+    proc = subprocess.run(
+        [sys.executable, "-m", "kinetic_gan_addon.batch", "bench", "--spec", str(setup["spec"])]
+        + ["--clips", "1"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=setup["env"],
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result["clips"] == 1 and result["frames"] == 16
+    assert result["bare_engine_s"] > 0 and result["pipeline_s"] > result["engine_inside_pipeline_s"]
+    assert "clips/hour" in proc.stdout

@@ -6,7 +6,9 @@ same frames again with nothing but the engine (``render.render(animation=True)``
 same scene, same cameras). Overhead = (pipeline time − bare engine time) / bare engine time,
 both measured without the one-off start-up (model load, GL probe, scene build), which is
 reported separately. Pipeline and bare renders alternate clip by clip, so that changes in the
-machine's load affect both alike.
+machine's load affect both alike; on a shared machine the engine's own time still varies by
+±5–10 % between identical renders, so the share of time spent outside the engine is reported too
+(it does not depend on that noise).
 """
 
 import json
@@ -15,6 +17,7 @@ import time
 from pathlib import Path
 
 import bpy
+import numpy as np
 
 from . import driver, manifest, worker
 from .stage import quiet_stdout
@@ -76,14 +79,17 @@ def run(spec_path: Path | None, clips: int, out: Path | None, model: str = "defa
         startup = time.perf_counter() - t0
         previews = driver.preview_names(p.plan, p.spec.contact_sheet_clips)
         pipeline = bare = 0.0
+        ratios = []  # per clip: pipeline time / bare engine time
         engine_start = w.render_seconds
         items = p.plan[:clips] if own_spec else p.plan
         for item in items:
             start = time.perf_counter()
             entries = worker.render_clip(item, target, p.spec, preview=item.name in previews)
             manifest.append(target, driver._row(item, entries))
-            pipeline += time.perf_counter() - start
-            bare += bare_render(w.stage, tmp)
+            clip_s = time.perf_counter() - start
+            bare_s = bare_render(w.stage, tmp)
+            pipeline, bare = pipeline + clip_s, bare + bare_s
+            ratios.append(clip_s / bare_s)
         start = time.perf_counter()
         driver.finish(target, p)
         pipeline += time.perf_counter() - start
@@ -102,6 +108,7 @@ def run(spec_path: Path | None, clips: int, out: Path | None, model: str = "defa
         "frames_per_s": round(frames / pipeline, 2),
         "bare_frames_per_s": round(frames / bare, 2),
         "overhead_pct": round(100.0 * (pipeline - bare) / bare, 1),
+        "median_clip_overhead_pct": round(100.0 * (float(np.median(ratios)) - 1.0), 1),
         "non_engine_pct": round(
             100.0 * (pipeline - (w.render_seconds - engine_start)) / pipeline, 1
         ),
@@ -114,7 +121,8 @@ def main(args) -> None:
         f"{result['clips']} clips, {result['frames']} frames at {result['resolution'][0]}x"
         f"{result['resolution'][1]} ({result['engine']}): {result['clips_per_hour']:.0f} clips/hour, "
         f"{result['frames_per_s']:.1f} frames/s; bare engine {result['bare_frames_per_s']:.1f} frames/s; "
-        f"overhead {result['overhead_pct']:+.1f}%, time outside the engine "
+        f"overhead {result['overhead_pct']:+.1f}% (median per clip "
+        f"{result['median_clip_overhead_pct']:+.1f}%), time outside the engine "
         f"{result['non_engine_pct']:.1f}% (start-up {result['startup_s']:.1f} s, not included)"
     )
     print(json.dumps(result, sort_keys=True))
