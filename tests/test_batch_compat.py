@@ -72,3 +72,15 @@ def test_gl_probe_runs_in_a_subprocess(monkeypatch, tmp_path):
         capture_output=True,
     )
     assert ok == (direct.returncode == 0 and (tmp_path / "probe.png").is_file())
+
+
+def test_material_and_world_colours(bpy_factory):
+    mat = compat_render.flat_material("m", (0.1, 0.2, 0.3, 1.0))
+    assert tuple(mat.diffuse_color) == pytest.approx((0.1, 0.2, 0.3, 1.0))
+    bsdf = next(n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    assert tuple(bsdf.inputs["Base Color"].default_value) == pytest.approx((0.1, 0.2, 0.3, 1.0))
+    world = bpy.data.worlds.new("w")
+    compat_render.set_world_color(world, (0.4, 0.5, 0.6))
+    assert tuple(world.color) == pytest.approx((0.4, 0.5, 0.6))
+    bg = next(n for n in world.node_tree.nodes if n.type == "BACKGROUND")
+    assert tuple(bg.inputs["Color"].default_value)[:3] == pytest.approx((0.4, 0.5, 0.6))

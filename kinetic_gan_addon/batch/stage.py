@@ -45,8 +45,11 @@ class Stage:
         if spec.blend is None:
             self.character = scene.add_reference_rig(self.scene, name="KGAN_Mannequin")
             self.character_info = {"kind": "mannequin", "preset": scene.REFERENCE_PRESET}
+            skin = compat_render.flat_material("KGAN_Mannequin", MANNEQUIN_RGBA)
             for child in self.character.children:
                 child.color = MANNEQUIN_RGBA
+                if child.type == "MESH":
+                    child.data.materials.append(skin)
             self._ref = self._reference_arrays()
         else:
             self.character = self._append_character()
@@ -101,6 +104,7 @@ class Stage:
         mesh = bpy.data.meshes.new("KGAN_Floor")
         s = 20.0
         mesh.from_pydata([(-s, -s, 0), (s, -s, 0), (s, s, 0), (-s, s, 0)], [], [(0, 1, 2, 3)])
+        mesh.materials.append(compat_render.flat_material("KGAN_Floor", FLOOR_RGBA))
         obj = bpy.data.objects.new("KGAN_Floor", mesh)
         obj.color = FLOOR_RGBA
         self.scene.collection.objects.link(obj)
@@ -221,10 +225,7 @@ class Stage:
 
     def light(self, lighting) -> None:
         sc = self.scene
-        r, g, b = lighting.background
-        sc.world.color = (r, g, b)
-        if self.engine != compat_render.WORKBENCH:
-            self._world_nodes((r, g, b))
+        compat_render.set_world_color(sc.world, lighting.background)
         az, el = math.radians(lighting.sun_azimuth), math.radians(lighting.sun_elevation)
         towards = -Vector((math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)))
         self.sun.rotation_mode = "QUATERNION"
@@ -232,15 +233,6 @@ class Stage:
         self.sun.data.energy = lighting.sun_strength
         if self.engine == compat_render.WORKBENCH:
             sc.display.shading.studiolight_rotate_z = math.atan2(math.sin(az), math.cos(az))
-
-    def _world_nodes(self, rgb) -> None:
-        world = self.scene.world
-        if not world.use_nodes:
-            world.use_nodes = True
-        node = world.node_tree.nodes.get("Background")
-        if node is not None:
-            node.inputs["Color"].default_value = (*rgb, 1.0)
-            node.inputs["Strength"].default_value = 1.0
 
     def aim(self, index: int, extrinsic: np.ndarray, focal_length: float) -> None:
         cam = self.cameras[index]

@@ -150,3 +150,32 @@ def disable_stamps(scene) -> None:
     for name in dir(render):
         if name.startswith("use_stamp_"):
             setattr(render, name, False)
+
+
+def _ensure_nodes(idblock) -> None:
+    """Materials and worlds have a node tree from 5.0 on (``use_nodes`` is deprecated there);
+    4.x creates them without one until ``use_nodes`` is set."""
+    if idblock.node_tree is None:
+        idblock.use_nodes = True
+
+
+def flat_material(name: str, rgba) -> bpy.types.Material:
+    """A material of one colour for every engine (Principled base colour + viewport colour)."""
+    mat = bpy.data.materials.new(name)
+    mat.diffuse_color = tuple(rgba)
+    _ensure_nodes(mat)
+    for node in mat.node_tree.nodes:
+        if node.type == "BSDF_PRINCIPLED":
+            node.inputs["Base Color"].default_value = tuple(rgba)
+            node.inputs["Roughness"].default_value = 0.8
+    return mat
+
+
+def set_world_color(world, rgb) -> None:
+    """Background colour for every engine: ``world.color`` (Workbench) and the Background node."""
+    world.color = tuple(rgb)
+    _ensure_nodes(world)
+    for node in world.node_tree.nodes:
+        if node.type == "BACKGROUND":
+            node.inputs["Color"].default_value = (*rgb, 1.0)
+            node.inputs["Strength"].default_value = 1.0
