@@ -6,6 +6,7 @@ are separate processes."""
 import json
 import os
 import pickle
+import shutil
 import signal
 import subprocess
 import sys
@@ -291,6 +292,19 @@ def test_shards_add_up_to_the_unsharded_data_set(setup, reference):
     ]
     second = _run(setup, out, "--shard", "2/2")
     assert "data set complete" in second.stderr
+    assert _tree(out) == _tree(ref_out)
+
+
+def test_damaged_clip_is_rendered_again(setup, reference):
+    """Resume checks the files, not only the manifest: a truncated video is redone."""
+    ref_out, _ = reference
+    out = setup["root"] / "damaged"
+    shutil.copytree(ref_out, out)
+    video = out / "clips" / "S001P001R001A002" / "S001C002P001R001A002.mp4"
+    video.write_bytes(video.read_bytes()[:-100])
+    proc = _run(setup, out)
+    assert "1 clip(s) already finished, skipped" in proc.stderr
+    assert "1 clip(s) rendered" in proc.stderr
     assert _tree(out) == _tree(ref_out)
 
 
