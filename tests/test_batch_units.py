@@ -331,10 +331,15 @@ def test_clip_longer_than_the_model_is_an_error(tmp_path):
 def test_output_folder_of_another_spec_is_refused(tmp_path):
     from kinetic_gan_addon.batch import driver
 
+    (tmp_path / "m.safetensors").write_bytes(b"weights one")
+    text = "[model]\npath = 'm.safetensors'\n\n" + MINIMAL
     out = tmp_path / "out"
     out.mkdir()
-    driver._check_out_dir(out, parse_spec(write_spec(tmp_path, MINIMAL)))
-    driver._check_out_dir(out, parse_spec(write_spec(tmp_path, MINIMAL, "same.toml")))
-    other = parse_spec(write_spec(tmp_path, MINIMAL.replace("seed = 7", "seed = 8"), "b.toml"))
+    driver._check_out_dir(out, parse_spec(write_spec(tmp_path, text)))
+    driver._check_out_dir(out, parse_spec(write_spec(tmp_path, text, "same.toml")))
+    other = parse_spec(write_spec(tmp_path, text.replace("seed = 7", "seed = 8"), "b.toml"))
     with pytest.raises(SystemExit, match="different spec.*seed"):
         driver._check_out_dir(out, other)
+    (tmp_path / "m.safetensors").write_bytes(b"weights two")  # the same path, retrained
+    with pytest.raises(SystemExit, match="different spec.*model_sha256"):
+        driver._check_out_dir(out, parse_spec(write_spec(tmp_path, text)))

@@ -108,8 +108,10 @@ def preview_names(plan: list[PlanItem], count: int) -> set[str]:
 
 
 def _spec_record(spec: Spec) -> dict:
+    """The resolved spec plus the model file's SHA-256 (a retrained "default" is another spec)."""
     d = dataclasses.asdict(spec)
     d.pop("path")
+    d["model_sha256"] = files.sha256(motion.model_file(spec))
     return json.loads(json.dumps(d))
 
 

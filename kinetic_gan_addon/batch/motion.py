@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..deps import model_runtime
+from ..deps import model_runtime, submodule
 from .spec import Spec, SpecError
 
 
@@ -33,6 +33,16 @@ def load(spec: Spec):
         model_hash=str(g.sha256),
     )
     return g, info
+
+
+def model_file(spec: Spec) -> Path:
+    """The model file the spec names (``"default"``: the bundled one)."""
+    api = submodule("model_runtime.api")
+    return Path(
+        api.resolve_model_path(
+            spec.model if spec.model == "default" else spec.resolved_path(spec.model)
+        )
+    )
 
 
 def check_length(spec: Spec, info: ModelInfo) -> None:
