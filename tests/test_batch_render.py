@@ -149,6 +149,7 @@ def test_full_run_outputs(reference):
         assert labels["class_id"] == row["class_id"] and labels["seed"] == 7
         assert labels["frames"] == 8 and labels["resolution"] == [64, 48] and labels["fps"] == 30.0
         assert labels["model"]["hash"] and labels["character"]["kind"] == "mannequin"
+        assert labels["model"]["backend"] == "numpy"
         assert len(labels["cameras"]) == 2
         assert np.load(clip / "joints3d.npy").shape == (8, 25, 3)
         for cam in labels["cameras"]:

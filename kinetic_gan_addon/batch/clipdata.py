@@ -55,6 +55,7 @@ def labels(
         "model": {
             "id": info.model_id,
             "hash": info.model_hash,
+            "backend": info.backend,
             "fps": info.fps,
             "t_size": info.t_size,
         },

@@ -16,6 +16,7 @@ class ModelInfo:
     t_size: int
     model_id: str  # the model file's name
     model_hash: str  # SHA-256 of the model file
+    backend: str = ""  # "numpy" or "torch": the backend that generates the motions
 
 
 def load(spec: Spec):
@@ -31,6 +32,7 @@ def load(spec: Spec):
         t_size=int(g.config.t_size),
         model_id=Path(str(g.path)).name,
         model_hash=str(g.sha256),
+        backend=str(g.backend),
     )
     return g, info
 
