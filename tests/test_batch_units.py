@@ -67,6 +67,8 @@ def test_default_cameras_are_three_ntu_views(tmp_path):
         ("[motion]\npsi = [1.0, 0.5]\n", ["motion.psi"]),
         ("[motion]\nseed = 'x'\n", ["motion.seed"]),
         ("[[cameras]]\nazimuth = 0\nzoom = 2\n", ["cameras[0].zoom", ":3"]),
+        ("[[cameras]]\nzoom = 1\n[[cameras]]\nazimuth = 'x'\n", ["cameras[0].zoom", ":2"]),
+        ("[[cameras]]\nazimuth = 1\n[[cameras]]\nazimuth = 'x'\n", ["cameras[1].azimuth", ":4"]),
         ("[[cameras]]\njitter = { spin = 1 }\n", ["cameras[0].jitter", "spin"]),
         ("[[cameras]]\nelevation = 95\n", ["cameras[0].elevation"]),
         ("[outputs]\nvideo = 'gif'\n", ["outputs.video", "gif"]),

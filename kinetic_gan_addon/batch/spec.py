@@ -148,14 +148,20 @@ class _Reader:
         self.path = path
         self.lines = text.splitlines()
 
-    def line_of(self, table: str, key: str) -> str:
-        """``:LINE`` of ``key = …`` inside ``[table]`` (or ``[[table]]``), if it can be found."""
+    def line_of(self, table: str, key: str, occurrence: int = 0) -> str:
+        """``:LINE`` of ``key = …`` inside ``[table]`` (or the ``occurrence``-th ``[[table]]``),
+        if it can be found."""
         inside = table == ""
+        seen = -1
         for i, line in enumerate(self.lines, 1):
             stripped = line.strip()
             if stripped.startswith("["):
                 name = stripped.strip("[]").strip()
-                inside = name == table or name.startswith(table + ".")
+                if name == table:
+                    seen += 1
+                inside = (name == table and seen == occurrence) or (
+                    name.startswith(table + ".") and seen == occurrence
+                )
                 if inside and key == "" and name == table:
                     return f":{i}"
             elif inside and key and re.match(rf"{re.escape(key)}\s*=", stripped):
@@ -163,7 +169,9 @@ class _Reader:
         return ""
 
     def error(self, table: str, key: str, message: str) -> SpecError:
-        where = self.line_of(table.split("[")[0], key)
+        """``table`` may be an array element such as ``cameras[1]``."""
+        base, _, index = table.partition("[")
+        where = self.line_of(base, key, int(index.rstrip("]")) if index else 0)
         name = f"{table}.{key}" if key else table
         return SpecError(f"{self.path}{where}: {name}: {message}")
 
