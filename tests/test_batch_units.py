@@ -345,3 +345,13 @@ def test_output_folder_of_another_spec_is_refused(tmp_path):
     (tmp_path / "m.safetensors").write_bytes(b"weights two")  # the same path, retrained
     with pytest.raises(SystemExit, match="different spec.*model_sha256"):
         driver._check_out_dir(out, parse_spec(write_spec(tmp_path, text)))
+
+
+def test_demo_spec_fits_the_bundled_model():
+    """`make demo` needs the bundled model's classes and length (checked once the model exists)."""
+    from kinetic_gan_addon.batch import driver
+
+    if not (REPO / "models" / "cmu_default.safetensors").is_file():
+        pytest.skip("the bundled model models/cmu_default.safetensors is not there yet")
+    p = driver.prepare(REPO / "examples" / "demo.toml")
+    assert len(p.plan) == 4 and {i.class_name for i in p.plan} == {"walk", "jump"}
