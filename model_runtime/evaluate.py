@@ -146,6 +146,45 @@ def get_classifier(path: Path, data: dict, epochs: int, log=print):
     return model, {**model.meta, **meta}
 
 
+def comparison_sheet(data: dict, model: str, out: str | Path, per_class: int = 2, frames: int = 6,
+                     split: str = "test", seed: int = 1000) -> np.ndarray:  # fmt: skip
+    """PNG: per class, ``per_class`` rows of [a real ``split`` window | a generated clip], each
+    as ``frames`` stick figures (the data preview's view and colours: left limbs orange, right
+    blue)."""
+    from .data.dataset import to_metres
+    from .data.preview import BG, CELL_H, CELL_W, FLOOR, LABEL_H, draw_figure, draw_text, write_png
+    from .data.windows import facing_angle, rotate_z
+
+    k = len(data["class_names"])
+    labels = np.repeat(np.arange(k), per_class)
+    gen, _ = generate_clips(model, labels, seed=seed)
+    T = data["x"].shape[2]
+    ts = np.unique(np.linspace(0, T - 1, frames).round().astype(int))
+    row_h, gap = CELL_H + LABEL_H, 24
+    img = np.empty((row_h * len(labels), CELL_W * len(ts) * 2 + gap, 3), np.uint8)
+    img[:] = BG
+    sel = np.flatnonzero(data["split"] == split)
+    for r, c in enumerate(labels):
+        pool = sel[data["y"][sel] == c]
+        i = int(pool[np.linspace(0, len(pool) - 1, per_class).round().astype(int)[r % per_class]])
+        top = r * row_h
+        floor_row = top + row_h - 6
+        img[floor_row, :] = FLOOR
+        name = data["class_names"][c]
+        draw_text(img, 3, top + 2, f"{name}: real {data['clip'][i]}")
+        draw_text(img, CELL_W * len(ts) + gap + 3, top + 2, f"{name}: generated")
+        for half, clip in enumerate((data["x"][i], gen[r])):
+            w = to_metres(clip, data["norm_min"], data["norm_max"]).transpose(1, 2, 0)  # (T, V, 3)
+            view = rotate_z(w, -facing_angle(w[0]) - np.pi / 2 + np.radians(30.0))
+            x0 = half * (CELL_W * len(ts) + gap)
+            for col, t in enumerate(ts):
+                frame = view[t].copy()
+                frame[:, 0] -= frame[0, 0]
+                draw_figure(img, frame, (x0 + col * CELL_W + CELL_W / 2, floor_row))
+    write_png(out, img)
+    return img
+
+
 def markdown_table(rows: list[dict]) -> str:
     head = "| model | " + " | ".join(c[1] for c in COLUMNS) + " |"
     sep = "|---|" + "---|" * len(COLUMNS)
@@ -233,7 +272,13 @@ def main(argv=None) -> int:
     p.add_argument("--backend", default="auto", help="backend for .safetensors models")
     p.add_argument("--metrics", nargs="*", help=f"subset of {list_metrics()}")
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument(
+        "--sheet", default="", help="also write a real-vs-generated PNG of the first --model"
+    )
     args = p.parse_args(argv)
+    if args.sheet and args.model:
+        comparison_sheet(load_npz(args.data), args.model[0], args.sheet, split=args.split)
+        print(f"wrote {args.sheet}")
     res = evaluate(args)
     table = markdown_table(res["rows"])
     print(table)

@@ -7,6 +7,10 @@ G when the run kept one (``--raw`` takes the raw G), computes ``w_mean`` once (1
 as the authors do) and writes the safetensors file with ``checkpoint.save_checkpoint``: config,
 class names, normalisation and data set name embedded. The result loads with
 ``load_generator(path, backend="numpy")``.
+
+``--carry-forward FILE`` also writes G and D weights without optimiser state (``.pt``, loads with
+``torch.load(weights_only=True)``); ``python -m model_runtime.train --init-from FILE`` continues
+training from it.
 """
 
 from __future__ import annotations
@@ -50,6 +54,18 @@ def export_generator(
     return save_checkpoint(dst, g.params_numpy(), cfg, w_mean)
 
 
+def write_carry_forward(src: str | Path, dst: str | Path) -> Path:
+    """Strip a training checkpoint to its G / D (and EMA G) weights: the small file that is
+    committed so a later run can continue training (``--init-from``); no optimiser state."""
+    from .train.state import CARRY_FORMAT, atomic_save, load_carry_forward
+
+    st = load_carry_forward(src)
+    keep = ("step", "arch", "options_json", "model_config_json", "G", "D", "G_ema")
+    obj = {"format": CARRY_FORMAT, **{k: st[k] for k in keep if k in st}}
+    atomic_save(obj, Path(dst))
+    return Path(dst)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(
         prog="python -m model_runtime.export", description=__doc__.split("\n")[0]
@@ -57,9 +73,13 @@ def main(argv=None) -> int:
     p.add_argument("src", help="training checkpoint (last.pt) or carry-forward weights file")
     p.add_argument("dst", help="output .safetensors")
     p.add_argument("--raw", action="store_true", help="export the raw G, not its EMA copy")
+    p.add_argument("--carry-forward", default="", help="also write the G/D weights file here")
     args = p.parse_args(argv)
     out = export_generator(args.src, args.dst, raw=args.raw)
     print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
+    if args.carry_forward:
+        cf = write_carry_forward(args.src, args.carry_forward)
+        print(f"wrote {cf} ({cf.stat().st_size / 1e6:.1f} MB)")
     return 0
 
 

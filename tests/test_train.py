@@ -188,3 +188,23 @@ def test_cgan_baseline_trains(tmp_path):
     assert any(not torch.equal(a, b) for a, b in zip(g0, tr.G.parameters()))
     x = tr.G(torch.randn(3, 16), torch.tensor([0, 1, 1]))
     assert x.shape == (3, 3, 16, 25) and float(x.detach().abs().max()) <= 1.0
+
+
+def test_carry_forward_file_restarts_training_from_the_same_weights(tmp_path):
+    from model_runtime.export import write_carry_forward
+
+    tr = Trainer(opts(tmp_path, ema=0.5), log=lambda *_: None)
+    tr.run(steps=4, progress=False)
+    cf = write_carry_forward(Path(tr.opts.out) / "last.pt", tmp_path / "carry.pt")
+    blob = torch.load(cf, map_location="cpu", weights_only=True)
+    assert "optG" not in blob and blob["step"] == 4 and "G_ema" in blob
+    again = Trainer(
+        opts(tmp_path, out=str(tmp_path / "again"), init_from=str(cf)), log=lambda *_: None
+    )
+    assert again.step == 0
+    for a, b in zip(tr.G.state_dict().values(), again.G.state_dict().values()):
+        assert torch.equal(a, b)
+    for a, b in zip(tr.D.state_dict().values(), again.D.state_dict().values()):
+        assert torch.equal(a, b)
+    again.run(steps=2, progress=False)
+    assert again.step == 2

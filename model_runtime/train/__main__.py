@@ -25,6 +25,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     p.add_argument("--bench", action="store_true", help="print ms per D and G step and exit")
     p.add_argument("--bench-classes", type=int, default=9, help="classes for --bench")
+    p.add_argument("--bench-reps", type=int, default=5, help="timed repetitions for --bench")
     p.add_argument("--carry-forward", default="", help="also write G/D weights here at the end")
     for f in fields(TrainOptions):
         if f.name in ("data", "out"):
@@ -52,7 +53,7 @@ def main(argv=None) -> int:
         from .bench import print_bench, run_bench
 
         opts = TrainOptions(**{**kw, "data": ""})
-        res = run_bench(opts, n_classes=args.bench_classes)
+        res = run_bench(opts, n_classes=args.bench_classes, reps=args.bench_reps)
         print_bench(res)
         print(json.dumps(res))
         return 0

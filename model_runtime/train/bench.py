@@ -86,6 +86,23 @@ def _time(fn, reps: int, warmup: int = 2) -> float:
     return 1000.0 * float(np.median(ts))
 
 
+def _time_pair(f1, f2, reps: int, warmup: int = 1) -> tuple[float, float]:
+    """Median ms of two functions timed alternately, so load changes hit both alike."""
+    for _ in range(warmup):
+        f1()
+        f2()
+    a, b = [], []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        f1()
+        t1 = time.perf_counter()
+        f2()
+        t2 = time.perf_counter()
+        a.append(t1 - t0)
+        b.append(t2 - t1)
+    return 1000.0 * float(np.median(a)), 1000.0 * float(np.median(b))
+
+
 def run_bench(opts: TrainOptions, n_classes: int = 9, t_size: int = 64, reps: int = 5,
               authors: bool = True) -> dict:  # fmt: skip
     v = 25
@@ -109,18 +126,24 @@ def run_bench(opts: TrainOptions, n_classes: int = 9, t_size: int = 64, reps: in
         "device": str(tr.device),
         "params_G": _count(tr.G),
         "params_D": _count(tr.D),
-        "ms_D_step": _time(tr.d_step, reps),
-        "ms_G_step": _time(tr.g_step, reps),
     }
     real, y = tr._batch()
     with torch.no_grad():
-        res["ms_D_forward"] = _time(lambda: tr.critic(real, y), reps)
-        res["ms_D_forward_authors_form"] = _time(lambda: tr.D(real, y), reps)
+        res["ms_D_forward"], res["ms_D_forward_authors_form"] = _time_pair(
+            lambda: tr.critic(real, y), lambda: tr.D(real, y), reps
+        )
     res["ms_GP_only"] = _time(lambda: gradient_penalty(tr.critic, real.clone(), y).backward(), reps)
     if authors:
-        res["ms_D_step_authors_form"] = _time(tr.authors_d_step, reps)
-        res["ms_G_step_authors_form"] = _time(tr.authors_g_step, reps)
+        res["ms_D_step"], res["ms_D_step_authors_form"] = _time_pair(
+            tr.d_step, tr.authors_d_step, reps
+        )
+        res["ms_G_step"], res["ms_G_step_authors_form"] = _time_pair(
+            tr.g_step, tr.authors_g_step, reps
+        )
         res["speedup_D_step_same_net"] = res["ms_D_step_authors_form"] / res["ms_D_step"]
+    else:
+        res["ms_D_step"] = _time(tr.d_step, reps)
+        res["ms_G_step"] = _time(tr.g_step, reps)
     # per n_critic D steps one G step
     per_d = res["ms_D_step"] + res["ms_G_step"] / opts.n_critic
     res["ms_per_D_step_incl_G_share"] = per_d

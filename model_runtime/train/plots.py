@@ -108,9 +108,8 @@ def contact_sheet(
     per = [np.flatnonzero(labels == c) for c in range(n_classes)]
     cols = max(1, max(len(p) for p in per))
     img = np.full((cell * n_classes, cell * cols, 3), 255, np.uint8)
-    if scale is None:
-        ext = np.nanmax(np.abs(joints[..., [0, 2]])) if joints.size else 1.0
-        scale = 0.45 * cell / max(float(ext), 1e-3)
+    if scale is None:  # pixels per metre: a 1.8 m person fills ~3/4 of the cell height
+        scale = 0.75 * (cell - 8) / 1.8
     t_idx = np.linspace(0, joints.shape[1] - 1, frames).round().astype(int)
     bones = [(v, p) for v, p in enumerate(parents) if p >= 0]
     for c, idx in enumerate(per):

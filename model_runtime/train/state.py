@@ -17,7 +17,7 @@ FORMAT = "kinetic-gan-train/1"
 CARRY_FORMAT = "kinetic-gan-carry/1"
 
 
-def _atomic_save(obj, path: Path) -> None:
+def atomic_save(obj, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     torch.save(obj, tmp)
@@ -44,7 +44,7 @@ def save_train_state(path: str | Path, trainer) -> None:
         obj["G_ema"] = t.G_ema.state_dict()
     if torch.cuda.is_available():
         obj["rng_cuda"] = torch.cuda.get_rng_state_all()
-    _atomic_save(obj, Path(path))
+    atomic_save(obj, Path(path))
 
 
 def load_train_state(path: str | Path) -> dict:
@@ -68,7 +68,7 @@ def save_carry_forward(path: str | Path, trainer) -> None:
     }
     if t.G_ema is not None:
         obj["G_ema"] = t.G_ema.state_dict()
-    _atomic_save(obj, Path(path))
+    atomic_save(obj, Path(path))
 
 
 def load_carry_forward(path: str | Path) -> dict:
