@@ -328,7 +328,8 @@ def test_concurrent_shards_into_one_folder(setup, reference):
 
 
 def test_2d_joints_match_world_to_camera_view(setup, tmp_path):
-    """In this process: render one clip, then check its labels against the evaluated scene."""
+    """In this process: render two clips, then check the second one's labels against the
+    evaluated scene (the mannequin's keys are overwritten from clip to clip)."""
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
 
@@ -339,6 +340,7 @@ def test_2d_joints_match_world_to_camera_view(setup, tmp_path):
     g = model_runtime.load_generator(spec.model)
     items = build_plan(spec, list(g.classes), check_classes(spec, list(g.classes)))
     try:
+        worker.render_clip(items[0], tmp_path, spec)
         worker.render_clip(items[1], tmp_path, spec)
         stage = worker.worker_for(spec).stage
         clip = tmp_path / "clips" / items[1].name

@@ -51,6 +51,7 @@ class Stage:
                 if child.type == "MESH":
                     child.data.materials.append(skin)
             self._ref = self._reference_arrays()
+            self._keys = None  # (frames, channels, fcurves) of the mannequin's action
         else:
             self.character = self._append_character()
             self._rest = bridge.rig_rest(self.character)
@@ -181,25 +182,24 @@ class Stage:
         """Animate the character with (T, 25, 3) world joints (frames 1…T) in a new action,
         removing the previous clip's; returns the user rig's (T, B, 3) world bone heads (None
         for the mannequin, whose bones lie on the joints themselves)."""
-        old = actions.active_action(self.character)
         if self.spec.blend is None:
             self._pose_mannequin(name, joints)
-            rig_joints = None
-        else:
-            rig_joints = self._pose_user(name, joints, fps)
+            return None
+        old = actions.active_action(self.character)
+        rig_joints = self._pose_user(name, joints, fps)
         if old is not None:
             bpy.data.actions.remove(old)
         return rig_joints
 
     def _pose_mannequin(self, name: str, joints: np.ndarray) -> None:
+        """Key every bone on its segment. The mannequin keeps one action whose keys are
+        overwritten clip by clip (a new action per clip costs Blender a relations rebuild)."""
         arm = self.character
         bone_names, parents, rest, lengths = self._ref
         inv = np.linalg.inv(np.array(arm.matrix_world, dtype=np.float64))
         target = posing.target_pose(bone_names, rest, lengths, joints @ inv[:3, :3].T + inv[:3, 3])
         loc, quat, scale = posing.local_channels(rest, parents, target)
-        channels = actions.new_action(ACTION_PREFIX + name, "OBJECT", slot_name=arm.name)
-        bridge.use_quaternions(arm, bone_names)
-        frames = 1.0 + np.arange(len(joints), dtype=np.float64)
+        curves = []  # (data path, index, group, values (T,))
         for b, bone in enumerate(bone_names):
             for prop, values in (
                 ("location", loc[:, b]),
@@ -207,9 +207,23 @@ class Stage:
                 ("scale", np.repeat(scale[:, b, None], 3, axis=1)),
             ):
                 path = bridge.bone_path(bone, prop)
-                for i in range(values.shape[1]):
-                    _write_keys(channels.new_fcurve(path, i, group=bone), frames, values[:, i])
-        actions.assign_action(arm, channels)
+                curves += [(path, i, bone, values[:, i]) for i in range(values.shape[1])]
+        frames = 1.0 + np.arange(len(joints), dtype=np.float64)
+        fresh = self._keys is None or self._keys[0] != len(frames)
+        if fresh:
+            old = actions.active_action(arm)
+            channels = actions.new_action(ACTION_PREFIX + "mannequin", "OBJECT", slot_name=arm.name)
+            bridge.use_quaternions(arm, bone_names)
+            fcurves = [channels.new_fcurve(path, i, group=g) for path, i, g, _ in curves]
+            self._keys = (len(frames), channels, fcurves)
+        _, channels, fcurves = self._keys
+        for fcurve, (_, _, _, values) in zip(fcurves, curves, strict=True):
+            _write_keys(fcurve, frames, values, add=fresh)
+        if fresh:
+            actions.assign_action(arm, channels)
+            if old is not None:
+                bpy.data.actions.remove(old)
+        channels.action.update_tag()
 
     def _pose_user(self, name: str, joints: np.ndarray, fps: float) -> np.ndarray:
         arm = self.character
@@ -274,15 +288,20 @@ class Stage:
                 bpy.ops.render.render(write_still=True, scene=sc.name)
         finally:
             self._set_output_video()
-        img = bpy.data.images.load(str(path))
-        try:
-            w, h = img.size
-            px = np.empty(w * h * 4, dtype=np.float32)
-            img.pixels.foreach_get(px)
-        finally:
-            bpy.data.images.remove(img)
-        rgb = px.reshape(h, w, 4)[::-1, :, :3]
-        return np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8)
+        return first_frame(path)
+
+
+def first_frame(path: Path) -> np.ndarray:
+    """Frame 1 of a rendered video or image file, as (H, W, 3) uint8 (Blender decodes it)."""
+    img = bpy.data.images.load(str(path))
+    try:
+        w, h = img.size
+        px = np.empty(w * h * 4, dtype=np.float32)
+        img.pixels.foreach_get(px)
+    finally:
+        bpy.data.images.remove(img)
+    rgb = px.reshape(h, w, 4)[::-1, :, :3]
+    return np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8)
 
 
 @contextlib.contextmanager
@@ -300,12 +319,14 @@ def quiet_stdout():
         os.close(devnull)
 
 
-def _write_keys(fcurve, frames: np.ndarray, values: np.ndarray) -> None:
+def _write_keys(fcurve, frames: np.ndarray, values: np.ndarray, add: bool = True) -> None:
+    """Set one key per frame, linear; ``add``: create the keys (else overwrite existing ones)."""
     n = len(frames)
     co = np.empty((n, 2), dtype=np.float32)
     co[:, 0], co[:, 1] = frames, values
     points = fcurve.keyframe_points
-    points.add(n)
+    if add:
+        points.add(n)
     points.foreach_set("co", co.ravel())
     points.foreach_set("interpolation", np.full(n, bridge.INTERPOLATION["LINEAR"], dtype=np.int32))
     fcurve.update()

@@ -11,7 +11,7 @@ import shutil
 from pathlib import Path
 
 from ..compat import render as compat_render
-from . import clipdata, files, manifest, motion
+from . import clipdata, files, manifest, motion, png
 from .plan import PlanItem
 from .spec import Spec
 
@@ -91,19 +91,31 @@ def render_clip(
             if spec.video != "none":
                 rendered += worker.stage.render_view(i, stage_dir, view.name)
         if preview:
-            still = stage_dir / f".still.{os.getpid()}.png"
-            worker.stage.aim(0, views[0].extrinsic, views[0].camera.focal_length)
-            image = worker.stage.render_still(0, still)
-            still.unlink()
-            from . import png
-
-            files.write_bytes(stage_dir / PREVIEW, png.encode(image), sync=False)
+            files.write_bytes(
+                stage_dir / PREVIEW,
+                png.encode(_preview(worker, views, rendered, stage_dir)),
+                sync=False,
+            )
             names.append(PREVIEW)
         rel = names + [p.relative_to(stage_dir).as_posix() for p in rendered]
         return _commit(stage_dir, final, out_dir, rel)
     finally:
         if stage_dir.exists():
             shutil.rmtree(stage_dir)
+
+
+def _preview(worker: Worker, views, rendered: list[Path], stage_dir: Path):
+    """Frame 1 of the first camera: decoded from its video (or first PNG) when there is one,
+    else rendered as a still."""
+    from .stage import first_frame
+
+    if rendered:
+        return first_frame(rendered[0])
+    still = stage_dir / f".still.{os.getpid()}.png"
+    worker.stage.aim(0, views[0].extrinsic, views[0].camera.focal_length)
+    image = worker.stage.render_still(0, still)
+    still.unlink()
+    return image
 
 
 def _commit(stage_dir: Path, final: Path, out_dir: Path, rel: list[str]) -> list[dict]:
