@@ -47,5 +47,13 @@ extension: $(B53)/.stamp
 demo: $(B53)/.stamp
 	$(B53)/bin/python -m kinetic_gan_addon.batch render $(DEMO_SPEC) --out out/demo
 
+# Benchmarks print numbers and ratios; they are not part of `make test`.
+bench: $(B45)/.stamp
+	$(B45)/bin/python -m model_runtime.bench
+	$(B45)/bin/python -m model_runtime.train --bench
+	$(B45)/bin/python -m rigs.bench
+	$(B45)/bin/python -m kinetic_gan_addon.bench
+	$(B45)/bin/python -m kinetic_gan_addon.batch bench
+
 clean:
 	rm -rf build dist out .pytest_cache
