@@ -202,7 +202,8 @@ def _wait_rows(out: Path, n: int, proc, timeout=120.0):
 
 def test_killed_driver_resumes_with_the_remaining_clips(cluster, reference, tmp_path):
     out = tmp_path / "out"
-    cmd = _cli(cluster, "kinetic_gan_addon.batch.ray_cli", out, "--address", cluster["address"])
+    cmd = _cli(cluster, "kinetic_gan_addon.batch", out, "--engine", "ray")
+    cmd += ["--address", cluster["address"]]
     first = subprocess.Popen(
         [*cmd, "--workers", "1"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE
     )
@@ -256,7 +257,7 @@ def test_bench_compares_local_and_ray(cluster):
 def test_sigterm_on_a_private_instance_stops_and_resumes(cluster, reference, tmp_path):
     """Without --address the command starts its own Ray instance (loopback) and stops it."""
     out = tmp_path / "out"
-    cmd = _cli(cluster, "kinetic_gan_addon.batch.ray_cli", out, "--workers", "1")
+    cmd = _cli(cluster, "kinetic_gan_addon.batch.ray_cli", out, "--workers", "1")  # same code
     first = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     _wait_rows(out, 1, first)
     first.send_signal(signal.SIGTERM)

@@ -17,6 +17,11 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output folder (resumes what is there)")
     r.add_argument("--dry-run", action="store_true", help="print the plan and exit; write nothing")
     r.add_argument("--shard", metavar="i/N", help="render only shard i of N (1-based)")
+    r.add_argument(
+        "--engine", choices=("local", "ray"), default="local", help="ray: docs/CLUSTER.md"
+    )
+    r.add_argument("--address", help="with --engine ray: 'auto' or HOST:PORT (default: private)")
+    r.add_argument("--workers", type=int, help="with --engine ray: clips at once (default: CPUs)")
     b = sub.add_parser("bench", help="clips/hour and overhead over the bare engine render")
     b.add_argument("--spec", help="spec to benchmark (default: a built-in 320x240 Workbench spec)")
     b.add_argument("--clips", type=int, default=4, help="clips to render (default 4)")
@@ -36,7 +41,14 @@ def main(argv=None) -> int:
             if args.dry_run:
                 driver.describe(driver.prepare(args.spec, args.shard))
                 return 0
-            summary = driver.render(args.spec, args.out, args.shard)
+            if args.engine == "ray":
+                from . import ray_engine  # the only path that imports Ray
+
+                summary = ray_engine.render(
+                    args.spec, args.out, args.shard, address=args.address, workers=args.workers
+                )
+            else:
+                summary = driver.render(args.spec, args.out, args.shard)
             return 130 if summary["stopped_by"] else 0
         from . import bench
 
