@@ -49,6 +49,8 @@ def test_ray_engine_without_ray_says_what_is_missing(tmp_path):
     if importlib.util.find_spec("ray") is not None:
         pytest.skip("ray is installed here")
     out = tmp_path / "out"
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[motion]\nclasses = ["walk"]\nclips_per_class = 1\nframes = 8\n')
     proc = subprocess.run(
         [sys.executable, "-m", "kinetic_gan_addon.batch.ray_cli", "render", "any.toml"]
         + ["--out", str(out)],
@@ -59,3 +61,14 @@ def test_ray_engine_without_ray_says_what_is_missing(tmp_path):
     )
     assert proc.returncode == 2 and "error: --engine ray needs Ray 2.61.0" in proc.stderr
     assert not out.exists()
+    # The main command with --engine ray says the same, without a traceback.
+    proc = subprocess.run(
+        [sys.executable, "-m", "kinetic_gan_addon.batch", "render", str(spec)]
+        + ["--out", str(out), "--engine", "ray"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and "error: --engine ray needs Ray 2.61.0" in proc.stderr
+    assert "Traceback" not in proc.stderr and not out.exists()

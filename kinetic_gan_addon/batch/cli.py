@@ -44,9 +44,13 @@ def main(argv=None) -> int:
             if args.engine == "ray":
                 from . import ray_engine  # the only path that imports Ray
 
-                summary = ray_engine.render(
-                    args.spec, args.out, args.shard, address=args.address, workers=args.workers
-                )
+                try:
+                    summary = ray_engine.render(
+                        args.spec, args.out, args.shard, address=args.address, workers=args.workers
+                    )
+                except ray_engine.RayMissing as exc:
+                    print(f"error: {exc}", file=sys.stderr)
+                    return 2
             else:
                 summary = driver.render(args.spec, args.out, args.shard)
             return 130 if summary["stopped_by"] else 0
