@@ -11,7 +11,7 @@ import pytest
 
 from model_runtime.data import dataset
 from model_runtime.data.bvh import forward_kinematics, read_bvh
-from model_runtime.data.cmu import DIRECT, TPOSE_FRAMES, clip_to_ntu25, daz_to_ntu25
+from model_runtime.data.cmu import DIRECT, LEAD_IN_FRAMES, clip_to_ntu25, daz_to_ntu25
 from model_runtime.data.labels import read_sources
 from model_runtime.data.ntu25 import INDEX
 from model_runtime.data.resample import n_output_frames, resample
@@ -49,13 +49,16 @@ def parsed(clips):
         par = [bvh.parents[j] for j in child]
         lengths = np.linalg.norm(pos[:, child] - pos[:, par], axis=-1)  # (F, bones)
         mean = lengths.mean(axis=0)
-        ntu = daz_to_ntu25(bvh, frames=slice(TPOSE_FRAMES, None))
+        ntu = daz_to_ntu25(bvh, frames=slice(LEAD_IN_FRAMES, None))
+        lead = daz_to_ntu25(bvh, frames=slice(1, LEAD_IN_FRAMES + 8))  # captured frames 1..13
         out[c.clip] = {
             "frames": bvh.n_frames,
             "bone_change": float(((lengths.max(0) - lengths.min(0)) / mean).max()),
             "bone_len": mean,
             "offset_len": np.linalg.norm(bvh.offsets[child], axis=-1),
             "ntu_frames": len(ntu),
+            "lead_steps": np.linalg.norm(np.diff(lead, axis=0), axis=-1).max(axis=1),
+            "median_step": float(np.median(np.linalg.norm(np.diff(ntu, axis=0), axis=-1).max(1))),
             "ntu30": resample(ntu, c.fps, 30.0),
             "rest_x": {n: float(bvh.offsets[bvh.index(n)][0]) for n in ("lCollar", "rCollar")},
         }
@@ -75,18 +78,33 @@ def test_every_clip_listed_and_parsed(sources, clips, parsed):
     for c in clips:
         p = parsed[c.clip]
         assert p["frames"] == c.frames, c.clip
-        assert p["ntu_frames"] == c.frames - TPOSE_FRAMES
-        assert p["ntu30"].shape[0] == n_output_frames(c.frames - TPOSE_FRAMES, c.fps, 30.0)
+        assert p["ntu_frames"] == c.frames - LEAD_IN_FRAMES
+        assert p["ntu30"].shape[0] == n_output_frames(c.frames - LEAD_IN_FRAMES, c.fps, 30.0)
         assert np.isfinite(p["ntu30"]).all()
     salsa = next(c for c in clips if c.clip == "61_03")
     np.testing.assert_array_equal(clip_to_ntu25(salsa.path, salsa.fps), parsed["61_03"]["ntu30"])
+
+
+def test_lead_in_is_dropped(clips, parsed):
+    """The converter blends out of its T-pose over captured frames 1-5; frame 6 on is capture."""
+    blend, kept = [], []
+    for c in clips:
+        p = parsed[c.clip]
+        steps = p["lead_steps"] / max(p["median_step"], 1e-6)  # steps 1->2 ... 12->13
+        blend.append(steps[:BLEND_STEPS].max())
+        kept.append(np.median(steps[BLEND_STEPS + 1 :]))
+    assert np.median(blend) > 3.0  # the lead-in is a jump ...
+    assert np.median(kept) < 2.0  # ... what is kept moves at the clip's own pace
+
+
+BLEND_STEPS = LEAD_IN_FRAMES - 2  # steps among captured frames 1..5
 
 
 def test_salsa_takes_use_the_labels_frame_rate(clips, parsed):
     salsa = [c for c in clips if c.subject in (60, 61)]
     assert len(salsa) == 28 and all(c.fps == 60 for c in salsa)
     for c in salsa:  # 60 fps -> 30 fps halves the frame count (the header's 120 would quarter it)
-        assert parsed[c.clip]["ntu30"].shape[0] == (c.frames - 2) // 2 + 1
+        assert parsed[c.clip]["ntu30"].shape[0] == (c.frames - LEAD_IN_FRAMES - 1) // 2 + 1
 
 
 def test_bone_lengths_constant_and_equal_to_offsets(parsed):
@@ -118,12 +136,11 @@ def implausible(parsed):
 
 
 def test_only_the_two_broken_takes_are_implausible(parsed, implausible):
-    # 07_12 and 09_10 have their root about a metre under the floor, jumping between frames
+    # 07_12 and 09_10 have their root 0.7-1 m under the floor
     assert implausible == {"07_12", "09_10"}
     for k in implausible:
         j = parsed[k]["ntu30"]
-        assert floor_height(j) < -1.0
-        assert np.linalg.norm(np.diff(j[:, INDEX["SpineBase"]], axis=0), axis=1).max() * 30 > 12
+        assert floor_height(j) < -0.5  # good takes: |floor| < 0.25 (test below)
 
 
 def test_plausible_human_height_and_feet_on_floor(clips, parsed, implausible):
@@ -198,7 +215,7 @@ def test_window_counts_per_class_follow_from_labels(clips, built, implausible):
     for c in clips:
         if c.clip in implausible:
             continue
-        n = n_output_frames(c.frames - TPOSE_FRAMES, c.fps, 30.0)
+        n = n_output_frames(c.frames - LEAD_IN_FRAMES, c.fps, 30.0)
         expected[c.action] = expected.get(c.action, 0) + len(window_starts(n, 64, 16))
     names = list(built["class_names"])
     for k, name in enumerate(names):

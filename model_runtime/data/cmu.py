@@ -23,6 +23,11 @@ from .resample import resample
 
 DAZ_SCALE = 0.01  # centimetres -> metres
 TPOSE_FRAMES = 1  # the converter's T-pose at frame 0
+# The converter also blends from its T-pose into the capture over the next frames: in every clip
+# the largest joint step among frames 1-5 is several times the clip's median step; from frame 6
+# on it is normal. These frames are not motion either.
+BLEND_FRAMES = 5
+LEAD_IN_FRAMES = TPOSE_FRAMES + BLEND_FRAMES
 
 # NTU joint -> Daz joint whose origin it is
 DIRECT = {
@@ -100,10 +105,11 @@ def clip_to_ntu25(
 
     :param source_fps: the clip's true frame rate (the ``fps`` column of ``labels.csv``; the salsa
         headers say 120 but the takes are 60 fps)
-    The converter's T-pose frame 0 is dropped before resampling.
+    The converter's T-pose frame 0 and its blend into the capture (``LEAD_IN_FRAMES`` in all)
+    are dropped before resampling.
     """
     bvh = read_bvh(path)
-    if bvh.n_frames <= TPOSE_FRAMES:
-        raise BvhError(bvh.path, None, "no frames after the T-pose frame")
-    joints = daz_to_ntu25(bvh, frames=slice(TPOSE_FRAMES, None))
+    if bvh.n_frames <= LEAD_IN_FRAMES:
+        raise BvhError(bvh.path, None, f"no frames after the {LEAD_IN_FRAMES}-frame lead-in")
+    joints = daz_to_ntu25(bvh, frames=slice(LEAD_IN_FRAMES, None))
     return resample(joints, source_fps, target_fps)

@@ -95,8 +95,8 @@ MAX_ROOT_SPEED = 12.0  # m/s, faster than a sprint: a root that moves faster has
 def clip_problems(joints: np.ndarray, fps: float) -> list[str]:
     """Why a clip ``(F, V, 3)`` (metres, Z up) is not plausible motion capture (empty if it is).
 
-    Two CMU takes in the Daz release (07_12, 09_10) have a root translation about a metre below
-    the floor that jumps between frames; both rules catch them.
+    Two CMU takes in the Daz release (07_12, 09_10) have a root translation 0.7-1 m below the
+    floor; the floor rule catches them. The speed rule catches roots that teleport.
     """
     problems = []
     if len(joints) == 0:
