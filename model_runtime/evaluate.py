@@ -65,11 +65,14 @@ def subsample_per_class(y: np.ndarray, counts: np.ndarray, seed: int = 0) -> np.
 
 
 def generate_clips(model: str, labels: np.ndarray, psi: float = 1.0, backend: str = "auto",
-                   batch: int = 256, seed: int = 0) -> tuple[np.ndarray, str]:  # fmt: skip
+                   batch: int = 256, seed: int = 0, raw: bool = False) -> tuple[np.ndarray, str]:  # fmt: skip
     """Clips ``(N, C, T, V)`` for ``labels`` from a model file; sample i uses seed ``seed + i``."""
     p = Path(model)
     if p.suffix in (".pt", ".pth") and _is_train_file(p):
-        return _generate_from_run(p, labels, psi, seed, batch), "run checkpoint (torch)"
+        kind = "raw G" if raw else "EMA G where kept"
+        return _generate_from_run(
+            p, labels, psi, seed, batch, raw
+        ), f"run checkpoint, {kind} (torch)"
     from . import load_generator
 
     g = load_generator(model, backend=backend)
@@ -93,7 +96,7 @@ def _is_train_file(p: Path) -> bool:
 
 
 def _generate_from_run(
-    p: Path, labels: np.ndarray, psi: float, seed: int, batch: int
+    p: Path, labels: np.ndarray, psi: float, seed: int, batch: int, raw: bool = False
 ) -> np.ndarray:
     import torch
 
@@ -104,13 +107,13 @@ def _generate_from_run(
         from .baselines import CGANConfig, CGANGenerator
 
         g = CGANGenerator(CGANConfig.from_dict(json.loads(st["model_config_json"])))
-        g.load_state_dict(st.get("G_ema", st["G"]))
+        g.load_state_dict(st["G"] if raw else st.get("G_ema", st["G"]))
         g.eval()
         kw = {}
     else:
         from .export import generator_from_run
 
-        g, _, _ = generator_from_run(p)
+        g, _, _ = generator_from_run(p, raw=raw)
         if psi != 1.0:
             g.compute_w_mean(1000, seed=0)
         kw = {"psi": psi}
@@ -230,7 +233,7 @@ def evaluate(args) -> dict:
     labels = np.repeat(np.arange(k), counts)
     for m, name in zip(args.model, args.name or [None] * len(args.model)):
         t0 = time.time()
-        clips, how = generate_clips(m, labels, psi=args.psi, backend=args.backend)
+        clips, how = generate_clips(m, labels, psi=args.psi, backend=args.backend, raw=args.raw)
         gen_s = time.time() - t0
         ctx = EvalContext(clips=clips, clips_y=labels, **common)
         res = calc_metrics(names, ctx)
@@ -266,12 +269,13 @@ def main(argv=None) -> int:
         default=str(DEFAULT_CLASSIFIER),
         help="classifier file; trained and saved there if missing",
     )
-    p.add_argument("--classifier-epochs", type=int, default=30)
+    p.add_argument("--classifier-epochs", type=int, default=12)
     p.add_argument("--max-per-class", type=int, default=300, help="cap of compared clips per class")
     p.add_argument("--psi", type=float, default=1.0, help="truncation for generated clips")
     p.add_argument("--backend", default="auto", help="backend for .safetensors models")
     p.add_argument("--metrics", nargs="*", help=f"subset of {list_metrics()}")
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--raw", action="store_true", help="run checkpoints: use the raw G, not EMA")
     p.add_argument(
         "--sheet", default="", help="also write a real-vs-generated PNG of the first --model"
     )

@@ -18,7 +18,7 @@ def test_classifier_learns_separable_classes_and_round_trips(tmp_path):
 
     d = np.load(tiny_dataset(tmp_path / "tiny.npz", n=64))
     tr = d["split"] == "train"
-    clf = train_classifier(d["x"][tr], d["y"][tr], 2, epochs=10, batch=16, log=None)
+    clf = train_classifier(d["x"][tr], d["y"][tr], 2, epochs=20, batch=16, log=None)
     feats, logits = clf.embed(d["x"][~tr])
     assert feats.shape == (int((~tr).sum()), 64)
     assert (logits.argmax(1) == d["y"][~tr]).mean() >= 0.9

@@ -69,7 +69,7 @@ class ActionClassifier(nn.Module):
         n_classes: int,
         channels: int = 3,
         skeleton: str = "ntu25",
-        widths: tuple[int, ...] = (32, 64, 64, 64),
+        widths: tuple[int, ...] = (16, 32, 32, 64),
     ):
         super().__init__()
         self.meta = {
@@ -117,7 +117,7 @@ def train_classifier(
     y: np.ndarray,
     n_classes: int,
     skeleton: str = "ntu25",
-    epochs: int = 30,
+    epochs: int = 12,
     batch: int = 64,
     lr: float = 1e-3,
     seed: int = 0,
@@ -154,7 +154,7 @@ def train_classifier(
             tot += float(loss.detach()) * len(yb)
             correct += int((logits.argmax(1) == yb).sum())
             seen += len(yb)
-        if log and (ep % 5 == 4 or ep == epochs - 1):
+        if log:
             log(
                 f"classifier epoch {ep + 1}/{epochs} loss {tot / seen:.3f} "
                 f"train acc {correct / seen:.3f} ({time.time() - t0:.0f}s)"
