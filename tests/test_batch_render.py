@@ -1,5 +1,5 @@
 """Batch renderer end to end with bpy: videos, labels vs Blender's projection, kill + resume,
-SIGTERM, shards, dry run. The spec is the issue's minimal one (2 classes × 1 clip × 2 cameras ×
+SIGTERM, shards, dry run. The spec is examples/minimal.toml's size (2 classes × 1 clip × 2 cameras ×
 8 frames at 64×48, Workbench) with a small random-weight model; runs that must survive signals
 are separate processes."""
 
