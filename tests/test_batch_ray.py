@@ -14,7 +14,6 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 if importlib.util.find_spec("ray") is None:
@@ -23,62 +22,14 @@ if importlib.util.find_spec("ray") is None:
     )
 bpy = pytest.importorskip("bpy")
 
+from batch_support import random_model, spec_text  # noqa: E402
+
 from kinetic_gan_addon.batch import files, ray_engine  # noqa: E402
 from kinetic_gan_addon.batch.spec import SpecError  # noqa: E402
 from kinetic_gan_addon.compat import render as compat_render  # noqa: E402
-from kinetic_gan_addon.deps import submodule  # noqa: E402
 
 pytestmark = [pytest.mark.bpy, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
-SPEC = """\
-[model]
-path = "{model}"
-
-[motion]
-classes = ["walk", "jump"]
-clips_per_class = 1
-frames = 8
-seed = 7
-
-[render]
-engine = "BLENDER_WORKBENCH"
-resolution = [64, 48]
-
-[[cameras]]
-azimuth = 0
-
-[[cameras]]
-azimuth = 45
-"""
-
-
-def _random_model(path: Path) -> Path:
-    """A small generator with random weights whose classes include walk and jump."""
-    checkpoint = submodule("model_runtime.checkpoint")
-    config_mod = submodule("model_runtime.config")
-    arch = submodule("model_runtime.architecture")
-    cfg = config_mod.GeneratorConfig(
-        n_classes=3,
-        latent_dim=16,
-        t_size=32,
-        mlp_dim=2,
-        widths=(16, 16, 8, 8, 8),
-        class_names=["walk", "jump", "run"],
-        norm_min=[-0.6, -0.6, 0.0],
-        norm_max=[0.6, 0.6, 1.7],
-    )
-    rng = np.random.default_rng(0)
-    params = {}
-    for key, shape in arch.generator_param_shapes(cfg).items():
-        if key.endswith("num_batches_tracked"):
-            params[key] = np.zeros(shape, np.int64)
-        elif key.endswith("running_var") or key.endswith(".weight") and len(shape) == 1:
-            params[key] = np.ones(shape, np.float32)
-        elif key.startswith("edge_importance"):
-            params[key] = np.ones(shape, np.float32)
-        else:
-            params[key] = (rng.standard_normal(shape) * 0.3).astype(np.float32)
-    return checkpoint.save_checkpoint(path, params, cfg)
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +38,7 @@ def cluster(tmp_path_factory):
     the test process is connected to it as a driver."""
     root = tmp_path_factory.mktemp("ray")
     spec = root / "spec.toml"
-    spec.write_text(SPEC.format(model=_random_model(root / "tiny.safetensors")), encoding="utf-8")
+    spec.write_text(spec_text(random_model(root / "tiny.safetensors")), encoding="utf-8")
     with pytest.MonkeyPatch.context() as mp:
         # Read by Ray when first imported; inherited by the Ray processes and the drivers below.
         for key, value in ray_engine.PRIVATE_CLUSTER_ENV.items():

@@ -18,6 +18,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from batch_support import random_model, spec_text  # noqa: E402
+
 from kinetic_gan_addon.batch import mp4, pose  # noqa: E402
 from kinetic_gan_addon.batch.plan import build_plan  # noqa: E402
 from kinetic_gan_addon.batch.spec import parse_spec  # noqa: E402
@@ -28,65 +30,14 @@ pytestmark = [pytest.mark.bpy, pytest.mark.slow]
 if not hasattr(model_runtime, "load_generator"):
     pytest.skip("model_runtime.load_generator is not available yet", allow_module_level=True)
 REPO = Path(__file__).resolve().parents[1]
-CLASSES = ["walk", "jump", "run"]
-SPEC = """\
-[model]
-path = "{model}"
-backend = "numpy"
-
-[motion]
-classes = ["walk", "jump"]
-clips_per_class = 1
-frames = 8
-seed = 7
-
-[render]
-engine = "BLENDER_WORKBENCH"
-resolution = [64, 48]
-
-[[cameras]]
-azimuth = 0
-
-[[cameras]]
-azimuth = 45
-"""
-
-
-def _random_model(path: Path) -> Path:
-    """A small generator with random weights whose classes include walk and jump."""
-    checkpoint = submodule("model_runtime.checkpoint")
-    config_mod = submodule("model_runtime.config")
-    arch = submodule("model_runtime.architecture")
-    cfg = config_mod.GeneratorConfig(
-        n_classes=3,
-        latent_dim=16,
-        t_size=32,
-        mlp_dim=2,
-        widths=(16, 16, 8, 8, 8),
-        class_names=CLASSES,
-        norm_min=[-0.6, -0.6, 0.0],
-        norm_max=[0.6, 0.6, 1.7],
-    )
-    rng = np.random.default_rng(0)
-    params = {}
-    for key, shape in arch.generator_param_shapes(cfg).items():
-        if key.endswith("num_batches_tracked"):
-            params[key] = np.zeros(shape, np.int64)
-        elif key.endswith("running_var") or key.endswith(".weight") and len(shape) == 1:
-            params[key] = np.ones(shape, np.float32)
-        elif key.startswith("edge_importance"):
-            params[key] = np.ones(shape, np.float32)
-        else:
-            params[key] = (rng.standard_normal(shape) * 0.3).astype(np.float32)
-    return checkpoint.save_checkpoint(path, params, cfg)
 
 
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
     root = tmp_path_factory.mktemp("batch")
-    model = _random_model(root / "tiny.safetensors")
+    model = random_model(root / "tiny.safetensors")
     spec = root / "spec.toml"
-    spec.write_text(SPEC.format(model=model), encoding="utf-8")
+    spec.write_text(spec_text(model, backend="numpy"), encoding="utf-8")
     env = dict(os.environ)
     env[compat_render.GL_ENV] = "1" if compat_render.gl_available() else "0"
     return {"root": root, "spec": spec, "env": env}

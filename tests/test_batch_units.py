@@ -9,29 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from batch_support import MINIMAL
 
 from kinetic_gan_addon.batch import cameras, files, manifest, mp4, plan, png, pose, pyskl
 from kinetic_gan_addon.batch.spec import SpecError, check_classes, parse_spec
 from kinetic_gan_addon.deps import rigs
 
 REPO = Path(__file__).resolve().parents[1]
-MINIMAL = """\
-[motion]
-classes = ["walk", "jump"]
-clips_per_class = 1
-frames = 8
-seed = 7
-
-[render]
-engine = "BLENDER_WORKBENCH"
-resolution = [64, 48]
-
-[[cameras]]
-azimuth = 0
-
-[[cameras]]
-azimuth = 45
-"""
 
 
 def write_spec(tmp_path, text, name="spec.toml"):

@@ -1,0 +1,67 @@
+"""What the batch-rendering tests share: the small spec and a tiny random-weight generator.
+
+The spec is the minimal one the batch renderer must accept as written (2 classes × 1 clip ×
+2 cameras × 8 frames at 64×48, Workbench); ``spec_text`` adds a ``[model]`` table in front.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from kinetic_gan_addon.deps import submodule
+
+CLASSES = ["walk", "jump", "run"]
+MINIMAL = """\
+[motion]
+classes = ["walk", "jump"]
+clips_per_class = 1
+frames = 8
+seed = 7
+
+[render]
+engine = "BLENDER_WORKBENCH"
+resolution = [64, 48]
+
+[[cameras]]
+azimuth = 0
+
+[[cameras]]
+azimuth = 45
+"""
+
+
+def spec_text(model: Path, backend: str | None = None) -> str:
+    """The minimal spec rendered with ``model`` (and a fixed inference backend, if given)."""
+    lines = ["[model]", f'path = "{model}"']
+    if backend:
+        lines.append(f'backend = "{backend}"')
+    return "\n".join(lines) + "\n\n" + MINIMAL
+
+
+def random_model(path: Path) -> Path:
+    """A small generator with random weights whose classes include walk and jump."""
+    checkpoint = submodule("model_runtime.checkpoint")
+    config_mod = submodule("model_runtime.config")
+    arch = submodule("model_runtime.architecture")
+    cfg = config_mod.GeneratorConfig(
+        n_classes=3,
+        latent_dim=16,
+        t_size=32,
+        mlp_dim=2,
+        widths=(16, 16, 8, 8, 8),
+        class_names=CLASSES,
+        norm_min=[-0.6, -0.6, 0.0],
+        norm_max=[0.6, 0.6, 1.7],
+    )
+    rng = np.random.default_rng(0)
+    params = {}
+    for key, shape in arch.generator_param_shapes(cfg).items():
+        if key.endswith("num_batches_tracked"):
+            params[key] = np.zeros(shape, np.int64)
+        elif key.endswith("running_var") or key.endswith(".weight") and len(shape) == 1:
+            params[key] = np.ones(shape, np.float32)
+        elif key.startswith("edge_importance"):
+            params[key] = np.ones(shape, np.float32)
+        else:
+            params[key] = (rng.standard_normal(shape) * 0.3).astype(np.float32)
+    return checkpoint.save_checkpoint(path, params, cfg)
