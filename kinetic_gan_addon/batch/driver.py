@@ -144,6 +144,22 @@ def _row(item: PlanItem, entries: list[dict]) -> dict:
     }
 
 
+def open_out_dir(out: Path, p: Prepared, stream) -> tuple[list[PlanItem], int, list[str]]:
+    """Open ``out`` for a run of ``p`` (local or distributed): refuse a folder of another spec,
+    delete the temporary files of dead runs, and return the clips still to render (a clip whose
+    manifest row and files are valid is done), how many are done, and the preview clips."""
+    out.mkdir(parents=True, exist_ok=True)
+    _check_out_dir(out, p.spec)
+    for stale in files.remove_stale(out):
+        print(f"removed unfinished {stale.relative_to(out)}", file=stream)
+    rows = manifest.read(out)
+    todo = [
+        it for it in p.mine if not (it.name in rows and manifest.row_is_valid(out, rows[it.name]))
+    ]
+    previews = preview_names(p.plan, p.spec.contact_sheet_clips if p.spec.contact_sheet else 0)
+    return todo, len(p.mine) - len(todo), previews
+
+
 def finish(out: Path, p: Prepared) -> list[Path]:
     """Data-set files, once every clip of the plan has its row. Returns what was written."""
     names = [item.name for item in p.plan]
@@ -171,16 +187,7 @@ def render(spec_path, out, shard_text=None, stream=sys.stderr) -> dict:
 
     engine_worker = worker.worker_for(p.spec)  # builds the scene: checks the character file
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    _check_out_dir(out, p.spec)
-    for stale in files.remove_stale(out):
-        print(f"removed unfinished {stale.relative_to(out)}", file=stream)
-    rows = manifest.read(out)
-    todo = [
-        it for it in p.mine if not (it.name in rows and manifest.row_is_valid(out, rows[it.name]))
-    ]
-    skipped = len(p.mine) - len(todo)
-    previews = preview_names(p.plan, p.spec.contact_sheet_clips if p.spec.contact_sheet else 0)
+    todo, skipped, previews = open_out_dir(out, p, stream)
     frames_per_clip = p.spec.frames * len(p.spec.cameras)
     progress = Progress(len(todo), frames_per_clip, stream)
     if skipped:

@@ -208,18 +208,7 @@ def _run(ray, p: driver.Prepared, out: Path, workers, max_retries, stream, t0) -
             + ", ".join(f"{r['worker']} {r['engine']}" for r in ready)
         )
     engine = ready[0]["engine"]
-    out.mkdir(parents=True, exist_ok=True)
-    driver._check_out_dir(out, p.spec)
-    for stale in files.remove_stale(out):
-        print(f"removed unfinished {stale.relative_to(out)}", file=stream)
-    rows = manifest.read(out)
-    todo = [
-        it for it in p.mine if not (it.name in rows and manifest.row_is_valid(out, rows[it.name]))
-    ]
-    skipped = len(p.mine) - len(todo)
-    previews = driver.preview_names(
-        p.plan, p.spec.contact_sheet_clips if p.spec.contact_sheet else 0
-    )
+    todo, skipped, previews = driver.open_out_dir(out, p, stream)
     frames_per_clip = p.spec.frames * len(p.spec.cameras)
     if skipped:
         print(f"{skipped} clip(s) already finished, skipped", file=stream)
