@@ -4,6 +4,7 @@ The spec is the minimal one the batch renderer must accept as written (2 classes
 2 cameras × 8 frames at 64×48, Workbench); ``spec_text`` adds a ``[model]`` table in front.
 """
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -65,3 +66,27 @@ def random_model(path: Path) -> Path:
         else:
             params[key] = (rng.standard_normal(shape) * 0.3).astype(np.float32)
     return checkpoint.save_checkpoint(path, params, cfg)
+
+
+def tree(out: Path) -> dict[str, bytes]:
+    """Every file under ``out`` by relative path, with its bytes."""
+    return {
+        p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()
+    }
+
+
+def label_files(out: Path) -> dict[str, bytes]:
+    """:func:`tree` without the videos."""
+    return {k: v for k, v in tree(out).items() if not k.endswith(".mp4")}
+
+
+def wait_rows(out: Path, n: int, proc, timeout=120.0):
+    """Wait until ``out/manifest.jsonl`` has ``n`` rows while ``proc`` still runs."""
+    start = time.monotonic()
+    m = out / "manifest.jsonl"
+    while time.monotonic() - start < timeout:
+        if m.is_file() and m.read_text().count("\n") >= n:
+            return
+        assert proc.poll() is None, proc.communicate()[1][-3000:]
+        time.sleep(0.005)
+    raise AssertionError("no manifest row in time")

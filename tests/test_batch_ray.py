@@ -22,7 +22,7 @@ if importlib.util.find_spec("ray") is None:
     )
 bpy = pytest.importorskip("bpy")
 
-from batch_support import random_model, spec_text  # noqa: E402
+from batch_support import label_files, random_model, spec_text, tree, wait_rows  # noqa: E402
 
 from kinetic_gan_addon.batch import files, ray_engine  # noqa: E402
 from kinetic_gan_addon.batch.spec import SpecError  # noqa: E402
@@ -72,16 +72,6 @@ def reference(cluster):
     return out
 
 
-def _tree(out: Path) -> dict[str, bytes]:
-    return {
-        p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()
-    }
-
-
-def _labels(out: Path) -> dict[str, bytes]:
-    return {k: v for k, v in _tree(out).items() if not k.endswith(".mp4")}
-
-
 def _partials(out: Path) -> list[Path]:
     return [p for p in out.rglob("*") if p.name.endswith(files.PARTIAL)]
 
@@ -92,8 +82,8 @@ def _rows(out: Path) -> list[str]:
 
 def _same_data_set(out: Path, ref: Path) -> None:
     assert (out / "manifest.jsonl").read_bytes() == (ref / "manifest.jsonl").read_bytes()
-    assert _labels(out) == _labels(ref)
-    assert _tree(out) == _tree(ref)  # the videos too
+    assert label_files(out) == label_files(ref)
+    assert tree(out) == tree(ref)  # the videos too
     assert _partials(out) == []
 
 
@@ -140,17 +130,6 @@ def test_killed_worker_is_retried(cluster, reference, tmp_path):
     _same_data_set(out, reference)
 
 
-def _wait_rows(out: Path, n: int, proc, timeout=120.0):
-    start = time.monotonic()
-    m = out / "manifest.jsonl"
-    while time.monotonic() - start < timeout:
-        if m.is_file() and m.read_text().count("\n") >= n:
-            return
-        assert proc.poll() is None, proc.communicate()[1][-3000:]
-        time.sleep(0.005)
-    raise AssertionError("no manifest row in time")
-
-
 def test_killed_driver_resumes_with_the_remaining_clips(cluster, reference, tmp_path):
     out = tmp_path / "out"
     cmd = _cli(cluster, "kinetic_gan_addon.batch", out, "--engine", "ray")
@@ -158,7 +137,7 @@ def test_killed_driver_resumes_with_the_remaining_clips(cluster, reference, tmp_
     first = subprocess.Popen(
         [*cmd, "--workers", "1"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE
     )
-    _wait_rows(out, 1, first)
+    wait_rows(out, 1, first)
     while not _partials(out):  # the second clip is being rendered
         assert first.poll() is None, first.communicate()[1][-3000:]
         time.sleep(0.002)
@@ -210,7 +189,7 @@ def test_sigterm_on_a_private_instance_stops_and_resumes(cluster, reference, tmp
     out = tmp_path / "out"
     cmd = _cli(cluster, "kinetic_gan_addon.batch.ray_cli", out, "--workers", "1")  # same code
     first = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    _wait_rows(out, 1, first)
+    wait_rows(out, 1, first)
     first.send_signal(signal.SIGTERM)
     _, err = first.communicate(timeout=120)
     assert first.returncode in (0, 130), err[-3000:]

@@ -18,7 +18,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from batch_support import random_model, spec_text  # noqa: E402
+from batch_support import label_files, random_model, spec_text, tree, wait_rows  # noqa: E402
 
 from kinetic_gan_addon.batch import mp4, pose  # noqa: E402
 from kinetic_gan_addon.batch.plan import build_plan  # noqa: E402
@@ -68,12 +68,6 @@ def _run(setup, out, *extra, check=True):
     if check:
         assert proc.returncode == 0, proc.stderr[-3000:]
     return proc
-
-
-def _tree(out: Path) -> dict[str, bytes]:
-    return {
-        p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()
-    }
 
 
 def _no_partials(out: Path):
@@ -155,21 +149,6 @@ def test_unknown_class_writes_nothing(setup, tmp_path):
     assert not out.exists()
 
 
-def _wait_rows(out: Path, n: int, proc, timeout=120.0):
-    start = time.monotonic()
-    m = out / "manifest.jsonl"
-    while time.monotonic() - start < timeout:
-        if m.is_file() and m.read_text().count("\n") >= n:
-            return
-        assert proc.poll() is None, proc.communicate()[1][-3000:]
-        time.sleep(0.01)
-    raise AssertionError("no manifest row in time")
-
-
-def _labels(out: Path) -> dict[str, bytes]:
-    return {k: v for k, v in _tree(out).items() if not k.endswith(".mp4")}
-
-
 def _wait_staging(out: Path, proc, timeout=120.0):
     """Until a clip's staging folder exists (the first clip is being rendered)."""
     start = time.monotonic()
@@ -199,7 +178,7 @@ def test_sigkill_then_resume_gives_the_same_data_set(setup, reference):
     assert not (out / "manifest.jsonl").exists() or not (out / "manifest.jsonl").read_text()
     # 2. the resumed run is killed just after its first clip: one row, the second clip lost
     proc = _popen(setup, out)
-    _wait_rows(out, 1, proc)
+    wait_rows(out, 1, proc)
     proc.send_signal(signal.SIGKILL)
     proc.communicate()
     rows = (out / "manifest.jsonl").read_text().splitlines()
@@ -209,8 +188,8 @@ def test_sigkill_then_resume_gives_the_same_data_set(setup, reference):
     assert "1 clip(s) already finished, skipped" in third.stderr
     assert "1 clip(s) rendered" in third.stderr
     assert (out / "manifest.jsonl").read_bytes() == (ref_out / "manifest.jsonl").read_bytes()
-    assert _labels(out) == _labels(ref_out)
-    assert _tree(out) == _tree(ref_out)  # the videos are byte-identical too
+    assert label_files(out) == label_files(ref_out)
+    assert tree(out) == tree(ref_out)  # the videos are byte-identical too
     _no_partials(out)
 
 
@@ -221,7 +200,7 @@ def test_signal_stops_after_the_clip_and_resumes(setup, reference, sig):
     proc = subprocess.Popen(
         _cmd(setup, out), cwd=REPO, env=setup["env"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
     )
-    _wait_rows(out, 1, proc)
+    wait_rows(out, 1, proc)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     # the signal came while the second (last) clip was rendering: it is finished, then the run
@@ -231,7 +210,7 @@ def test_signal_stops_after_the_clip_and_resumes(setup, reference, sig):
     assert sig.name.encode() in err and b"resume" in err
     assert not (out / "pyskl_2d.pkl").exists()
     _run(setup, out)
-    assert _tree(out) == _tree(ref_out)
+    assert tree(out) == tree(ref_out)
 
 
 def test_shards_add_up_to_the_unsharded_data_set(setup, reference):
@@ -244,7 +223,7 @@ def test_shards_add_up_to_the_unsharded_data_set(setup, reference):
     ]
     second = _run(setup, out, "--shard", "2/2")
     assert "data set complete" in second.stderr
-    assert _tree(out) == _tree(ref_out)
+    assert tree(out) == tree(ref_out)
 
 
 def test_damaged_clip_is_rendered_again(setup, reference):
@@ -257,7 +236,7 @@ def test_damaged_clip_is_rendered_again(setup, reference):
     proc = _run(setup, out)
     assert "1 clip(s) already finished, skipped" in proc.stderr
     assert "1 clip(s) rendered" in proc.stderr
-    assert _tree(out) == _tree(ref_out)
+    assert tree(out) == tree(ref_out)
 
 
 def test_concurrent_shards_into_one_folder(setup, reference):
@@ -275,7 +254,7 @@ def test_concurrent_shards_into_one_folder(setup, reference):
     ]
     errs = [p.communicate(timeout=300)[1] for p in procs]
     assert [p.returncode for p in procs] == [0, 0], errs
-    assert _tree(out) == _tree(ref_out)
+    assert tree(out) == tree(ref_out)
 
 
 def test_2d_joints_match_world_to_camera_view(setup, tmp_path):
