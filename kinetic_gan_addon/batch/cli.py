@@ -3,6 +3,7 @@
 import argparse
 import sys
 
+from . import ray_cli  # argument definitions only; Ray itself is imported on use
 from .spec import SpecError
 
 
@@ -20,8 +21,7 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--engine", choices=("local", "ray"), default="local", help="ray: docs/CLUSTER.md"
     )
-    r.add_argument("--address", help="with --engine ray: 'auto' or HOST:PORT (default: private)")
-    r.add_argument("--workers", type=int, help="with --engine ray: clips at once (default: CPUs)")
+    ray_cli.add_ray_arguments(r)  # --address, --workers (used with --engine ray)
     b = sub.add_parser("bench", help="clips/hour and overhead over the bare engine render")
     b.add_argument("--spec", help="spec to benchmark (default: a built-in 320x240 Workbench spec)")
     b.add_argument("--clips", type=int, default=4, help="clips to render (default 4)")
