@@ -124,6 +124,7 @@ def generate_actions(
                     choice.preset,
                     root_motion=True,
                     in_place=settings.in_place,
+                    face_rig=settings.face_rig,
                     foot_lock=settings.foot_lock,
                     fps=scene_fps,
                 )
@@ -180,6 +181,7 @@ def bake(context, source: bpy.types.Object, target: bpy.types.Object) -> Generat
         choice.preset,
         root_motion=True,
         in_place=settings.in_place,
+        face_rig=settings.face_rig,
         foot_lock=settings.foot_lock,
         fps=fps,
     )

@@ -49,6 +49,7 @@ class VIEW3D_PT_kinetic_gan(_KineticGanPanel, bpy.types.Panel):
         col.prop(settings, "frames")
         col.prop(settings, "motion_fps")
         col.prop(settings, "in_place")
+        col.prop(settings, "face_rig")
         col.prop(settings, "foot_lock")
         col.prop(settings, "push_to_nla")
         col.prop(settings, "set_frame_range")

@@ -102,6 +102,12 @@ class KINETIC_GAN_PG_settings(bpy.types.PropertyGroup):
     in_place: BoolProperty(
         name="In place", default=False, description="Drop the horizontal root motion"
     )
+    face_rig: BoolProperty(
+        name="Face the rig's front",
+        default=True,
+        description="Turn the motion so its first frame faces the way the rig faces at rest "
+        "(off: keep the heading the model produced)",
+    )
     foot_lock: BoolProperty(
         name="Foot lock", default=True, description="Keep planted feet from sliding"
     )

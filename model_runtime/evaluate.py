@@ -18,6 +18,7 @@ generated rows use equal set sizes. Generated clips use fixed seeds (reproducibl
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 import time
@@ -131,19 +132,45 @@ def _generate_from_run(
     return np.concatenate(outs)
 
 
-def get_classifier(path: Path, data: dict, epochs: int, log=print):
-    from .metrics.classifier import load_classifier, save_classifier, train_classifier
+def train_fingerprint(data: dict) -> str:
+    """sha256 of the real train windows, labels and class names a classifier is trained on."""
+    tr = data["split"] == "train"
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(data["x"][tr], dtype=np.float32).tobytes())
+    h.update(np.ascontiguousarray(data["y"][tr], dtype=np.int64).tobytes())
+    h.update("\n".join(map(str, data["class_names"])).encode())
+    return h.hexdigest()
 
+
+def get_classifier(path: Path, data: dict, epochs: int, log=print):
+    """The evaluation classifier cached at ``path`` when it was trained on exactly this data
+    set's train split (same fingerprint); otherwise train one and replace the cache."""
+    from .metrics.classifier import (
+        classifier_meta,
+        load_classifier,
+        save_classifier,
+        train_classifier,
+    )
+
+    fp = train_fingerprint(data)
     if path.exists():
-        model, meta = load_classifier(path)
-        log(f"classifier: {path} (trained on {meta.get('data', '?')})")
-        return model, meta
+        cached = classifier_meta(path)
+        if cached.get("data_sha256") == fp:
+            model, meta = load_classifier(path)
+            log(f"classifier: {path} (trained on {meta.get('data', '?')})")
+            return model, meta
+        log(f"classifier: {path} was trained on other data ({cached.get('data', '?')}); retraining")
     tr = data["split"] == "train"
     t0 = time.time()
     model = train_classifier(
         data["x"][tr], data["y"][tr], len(data["class_names"]), epochs=epochs, log=log
     )
-    meta = {"data": Path(data["path"]).name, "epochs": epochs, "train_seconds": time.time() - t0}
+    meta = {
+        "data": Path(data["path"]).name,
+        "data_sha256": fp,
+        "epochs": epochs,
+        "train_seconds": time.time() - t0,
+    }
     save_classifier(model, path, meta)
     log(f"classifier: trained in {meta['train_seconds']:.0f}s, saved to {path}")
     return model, {**model.meta, **meta}

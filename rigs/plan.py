@@ -74,7 +74,8 @@ def _derive_points(rest: RigRest, preset: Preset, idx: dict[str, int]) -> dict:
     return src
 
 
-def _facing(points: np.ndarray) -> np.ndarray:
+def facing_of(points: np.ndarray) -> np.ndarray:
+    """Horizontal unit facing of NTU-25 points ``(25, 3)`` (hips, else shoulders, else -Y)."""
     left, right = points[J["HipLeft"]], points[J["HipRight"]]
     if not (np.isfinite(left).all() and np.isfinite(right).all()):
         left, right = points[J["ShoulderLeft"]], points[J["ShoulderRight"]]
@@ -120,7 +121,7 @@ def make_plan(rest: RigRest, preset: Preset) -> Plan:
     points = np.full((len(NTU_JOINTS), 3), np.nan)
     for j, (b, f) in point_src.items():
         points[J[j]] = _point(rest, b, f)
-    facing = _facing(points)
+    facing = facing_of(points)
 
     depth = {i: d for d, i in enumerate(rest.order())}
     present = sorted(preset.roles, key=lambda r: depth[idx[preset.roles[r][0]]])

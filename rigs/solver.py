@@ -25,7 +25,7 @@ from .linalg import (
     twist_angle,
     wrap_angle,
 )
-from .plan import Plan, RolePlan, make_plan
+from .plan import Plan, RolePlan, facing_of, make_plan
 from .preset import Preset, load_preset
 from .rest import RigRest
 from .skeleton import NTU_JOINTS, J
@@ -242,6 +242,20 @@ def rig_points(plan: Plan, table: np.ndarray, heads: np.ndarray) -> np.ndarray:
     return pts
 
 
+def turn_to_face(x: np.ndarray, facing: np.ndarray) -> tuple[np.ndarray, float]:
+    """Rotate joints ``(T, 25, 3)`` about the vertical through the first frame's SpineBase so the
+    first frame faces ``facing`` (horizontal); returns the turned joints and the angle (rad)."""
+    have = facing_of(x[0])
+    turn = float(np.arctan2(facing[1], facing[0]) - np.arctan2(have[1], have[0]))
+    c, s_ = np.cos(turn), np.sin(turn)
+    pivot = np.array([x[0, J["SpineBase"], 0], x[0, J["SpineBase"], 1], 0.0])
+    d = x - pivot
+    out = d.copy()
+    out[..., 0] = c * d[..., 0] - s_ * d[..., 1]
+    out[..., 1] = s_ * d[..., 0] + c * d[..., 1]
+    return out + pivot, float(wrap_angle(turn))
+
+
 def retarget(
     joints,
     rest: RigRest,
@@ -253,6 +267,7 @@ def retarget(
     fps: float = 30.0,
     armature_matrix=None,
     smooth: float = 0.0,
+    face_rig: bool = False,
 ) -> RetargetResult:
     """Retarget NTU-25 joint positions onto an armature.
 
@@ -271,6 +286,8 @@ def retarget(
         are then world space. Rotations and ``root_location`` stay in the bones' local frames.
     :param smooth: Gaussian filter width (sigma, frames) applied to the joints before solving;
         0 = none. Short segments (head, hands) turn position noise into rotation jitter.
+    :param face_rig: first turn the clip about the vertical through its first pelvis position so
+        that its first frame faces the way the rig faces at rest (``report["facing_turn_deg"]``).
     """
     x = check_joints(joints)
     if smooth:
@@ -279,6 +296,9 @@ def retarget(
     if armature_matrix is not None:
         rest, unit = rest.transformed(armature_matrix)
     plan = make_plan(rest, load_preset(preset))
+    turn = 0.0
+    if face_rig:
+        x, turn = turn_to_face(x, plan.facing)
     table, refs = solve_world(plan, x)
 
     src_leg = contact.source_leg_length(x)
@@ -302,6 +322,7 @@ def retarget(
 
     report = {"scale": s, "source_leg_length": src_leg, "target_leg_length": plan.leg_length}
     report["frames"] = len(x)
+    report["facing_turn_deg"] = float(np.degrees(turn))
     report["mapped_bones"] = int(sum(len(rp.chain) for rp in plan.roles))
     report["unmapped_roles"] = [
         r for r in ("pelvis", "spine", "chest") if r not in plan.preset.roles

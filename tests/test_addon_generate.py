@@ -124,7 +124,15 @@ def _expected(bpy, rig, preset):
     joints, _ = generation.motion_joints(g, s, fps)
     rest = bridge.rig_rest(rig)
     res = [
-        rigs.retarget(j, rest, preset, in_place=s.in_place, foot_lock=s.foot_lock, fps=fps)
+        rigs.retarget(
+            j,
+            rest,
+            preset,
+            in_place=s.in_place,
+            face_rig=s.face_rig,
+            foot_lock=s.foot_lock,
+            fps=fps,
+        )
         for j in joints
     ]
     return joints, res
@@ -275,3 +283,32 @@ def test_generate_with_the_mannequin_selected(addon):
     assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
     assert rig.animation_data.action.name == "KGAN_walk_s42"
     assert mesh.animation_data is None
+
+
+def test_face_rig_turns_the_motion_to_the_rigs_front(addon):
+    from kinetic_gan_addon import generation, runtime
+    from kinetic_gan_addon.deps import rigs
+
+    bpy = addon
+    rig = _reference(bpy)
+    rig.rotation_euler = (0.0, 0.0, 0.6)  # the rig's front is now -Y turned by 0.6 rad
+    bpy.context.view_layer.update()
+    s = bpy.context.scene.kinetic_gan
+    facings = {}
+    for face in (True, False):
+        s.face_rig = face
+        assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
+        bpy.context.scene.frame_set(bpy.context.scene.frame_start)
+        m = np.array(rig.matrix_world)
+        left = m @ np.r_[np.array(rig.pose.bones["Thigh.L"].head), 1.0]
+        right = m @ np.r_[np.array(rig.pose.bones["Thigh.R"].head), 1.0]
+        d = (right - left)[:2]
+        facings[face] = np.arctan2(d[0], -d[1])  # left -> right turned +90° about Z
+    front = np.arctan2(-np.cos(0.6), np.sin(0.6))  # -Y turned by 0.6 rad
+    assert abs(np.angle(np.exp(1j * (facings[True] - front)))) < np.radians(3.0)
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    joints, _ = generation.motion_joints(runtime.generator_for(s), s, fps)
+    model_facing = rigs.plan.facing_of(joints[0, 0])
+    # off: the rig's armature-space heading is the model's
+    want = np.arctan2(model_facing[1], model_facing[0]) + 0.6
+    assert abs(np.angle(np.exp(1j * (facings[False] - want)))) < np.radians(3.0)

@@ -56,3 +56,43 @@ def test_evaluate_command_rows_and_json(tmp_path):
     assert kin["mmd_s"] > floor["mmd_s"] and kin["fid"] > floor["fid"]
     assert "| kinetic |" in res["table_markdown"]
     assert (tmp_path / "clf.pt").exists()
+
+
+def test_classifier_uses_the_skeleton_partitions():
+    from model_runtime.graph import Graph
+    from model_runtime.metrics.classifier import ActionClassifier
+
+    clf = ActionClassifier(3)
+    a = Graph("ntu25").levels[0].A
+    assert np.array_equal(clf.a.numpy(), a.astype(np.float32)) and a.shape == (3, 25, 25)
+    # a pose change at one hand reaches the other hand only through the graph, block by block
+    x = torch.zeros(1, 3, 16, 25)
+    clf.eval()
+    blk = clf.blocks[0]
+    h0 = blk(x, clf.a).detach()
+    x[0, :, :, 7] = 1.0  # HandLeft
+    h1 = blk(x, clf.a).detach()
+    changed = (h1 - h0).abs().sum(dim=(0, 1, 2)) > 0
+    assert changed[7] and changed[6] and not changed[11]  # HandLeft, WristLeft, HandRight
+
+
+def test_cached_classifier_is_reused_only_for_the_same_train_split(tmp_path):
+    from model_runtime.evaluate import get_classifier, load_npz
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_train import tiny_dataset
+
+    data = load_npz(tiny_dataset(tmp_path / "tiny.npz", n=32))
+    data["path"] = str(tmp_path / "tiny.npz")
+    path = tmp_path / "clf.pt"
+    logs = []
+    get_classifier(path, data, epochs=1, log=logs.append)
+    first = path.read_bytes()
+    logs.clear()
+    get_classifier(path, data, epochs=1, log=logs.append)
+    assert path.read_bytes() == first and not any("retraining" in m for m in logs)
+    data["x"] = data["x"].copy()
+    data["x"][np.flatnonzero(data["split"] == "train")[0]] += 0.01
+    logs.clear()
+    get_classifier(path, data, epochs=1, log=logs.append)
+    assert any("trained on other data" in m for m in logs) and path.read_bytes() != first

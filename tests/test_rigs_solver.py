@@ -339,3 +339,36 @@ def test_smoothing_reduces_jitter_of_noisy_joints(real):
     assert smooth < 0.5 * raw and smooth < 2.0 * clean
     with pytest.raises(ValueError, match="smooth"):
         rigs.retarget(x, rest, "ntu25", smooth=-1)
+
+
+def _turned(x, angle):
+    c, s = np.cos(angle), np.sin(angle)
+    r = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return x @ r.T + [0.7, -0.3, 0.0]
+
+
+def test_face_rig_turns_any_heading_to_the_rigs_front(real):
+    from rigs.plan import facing_of
+
+    x = real[0]  # CMU walk
+    rest = rigs.reference_rig().rest()  # faces -Y at rest
+    out = []
+    for angle in (0.0, 1.1, -2.5, np.pi):
+        res = rigs.retarget(_turned(x, angle), rest, "ntu25", foot_lock=False, face_rig=True)
+        heads, _ = rigs.pose_heads_tails(rest, res.rotations, res.root_location, res.root_bone)
+        out.append((res, heads))
+    first_facing = facing_of(x[0])
+    for res, heads in out:
+        # the posed rig's first frame faces -Y, whatever the clip's heading was
+        d = heads[0, rest.index("Thigh.R")] - heads[0, rest.index("Thigh.L")]
+        f = np.array([-d[1], d[0]]) / np.linalg.norm(d[:2])  # left -> right turned +90° about Z
+        assert f @ [0.0, -1.0] > np.cos(np.radians(3.0))
+        assert np.allclose(res.rotations, out[0][0].rotations, atol=1e-6)
+        # the same path from wherever the clip starts (the turn pivots on the first pelvis)
+        path, path0 = res.root_location, out[0][0].root_location
+        assert np.allclose(path - path[0], path0 - path0[0], atol=1e-6)
+    turn = out[0][0].report["facing_turn_deg"]
+    want = np.degrees(np.arctan2(-1.0, 0.0) - np.arctan2(first_facing[1], first_facing[0]))
+    assert np.isclose(np.cos(np.radians(turn)), np.cos(np.radians(want)))
+    plain = rigs.retarget(x, rest, "ntu25", foot_lock=False)
+    assert plain.report["facing_turn_deg"] == 0.0

@@ -4,8 +4,9 @@ Diversity and Multimodality (torch).
 It is trained on the real train split only and evaluated on the real test split; its test
 accuracy is reported next to the metrics because every feature-based number depends on it.
 
-Graph: the level-0 skeleton graph with self-loops, row-normalised (``D^-1 (A + I)``), one
-partition — a feature extractor does not need the authors' three-way split.
+Graph: ``model_runtime.graph.Graph(skeleton).levels[0].A``, the same three spatial partitions
+(self, centripetal, centrifugal; ``[k, source, target]``) the generator and discriminator use, with
+a learnable edge importance per block as in ST-GCN.
 
 Shape: input ``(N, C, T, V)`` in the model's normalised space; ``features`` ``(N, F)``.
 """
@@ -22,24 +23,28 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from ..skeletons import get_skeleton
+from ..graph import Graph
 
-__all__ = ["ActionClassifier", "train_classifier", "load_classifier", "save_classifier"]
+__all__ = [
+    "ActionClassifier",
+    "classifier_meta",
+    "load_classifier",
+    "save_classifier",
+    "train_classifier",
+]
 
 
-def normalized_adjacency(skeleton: str) -> np.ndarray:
-    """``D^-1 (A + I)`` of the skeleton's level-0 graph, (V, V) float32."""
-    sk = get_skeleton(skeleton)
-    a = np.eye(sk.num_joints, dtype=np.float32)
-    for i, j in sk.edges:
-        a[i, j] = a[j, i] = 1.0
-    return a / a.sum(1, keepdims=True)
+def spatial_adjacency(skeleton: str) -> np.ndarray:
+    """The level-0 spatial partitions ``(K, V, V)`` of ``skeleton``, float32."""
+    return Graph(skeleton).levels[0].A.astype(np.float32)
 
 
 class _Block(nn.Module):
-    def __init__(self, c_in: int, c_out: int, stride: int, kernel: int = 9):
+    def __init__(self, c_in: int, c_out: int, stride: int, a_shape: tuple, kernel: int = 9):
         super().__init__()
-        self.gcn = nn.Conv2d(c_in, c_out, 1)
+        self.k = a_shape[0]
+        self.gcn = nn.Conv2d(c_in, self.k * c_out, 1)
+        self.edge_importance = nn.Parameter(torch.ones(a_shape))
         self.bn1 = nn.BatchNorm2d(c_out)
         self.tcn = nn.Conv2d(c_out, c_out, (kernel, 1), (stride, 1), (kernel // 2, 0))
         self.bn2 = nn.BatchNorm2d(c_out)
@@ -49,7 +54,10 @@ class _Block(nn.Module):
             self.res = nn.Sequential(nn.Conv2d(c_in, c_out, 1, (stride, 1)), nn.BatchNorm2d(c_out))
 
     def forward(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
-        h = torch.einsum("nctv,vw->nctw", self.gcn(x), a)  # mix over joints, (N, C, T, V)
+        h = self.gcn(x)  # (N, K*C, T, V)
+        n, kc, t, v = h.shape
+        h = h.view(n, self.k, kc // self.k, t, v)
+        h = torch.einsum("nkctv,kvw->nctw", h, a * self.edge_importance)  # (N, C, T, V)
         h = F.relu(self.bn1(h))
         h = self.bn2(self.tcn(h))
         return F.relu(h + self.res(x))
@@ -78,13 +86,15 @@ class ActionClassifier(nn.Module):
             "skeleton": skeleton,
             "widths": list(widths),
         }
-        a = normalized_adjacency(skeleton)
+        a = spatial_adjacency(skeleton)
         self.register_buffer("a", torch.from_numpy(a))
-        v = a.shape[0]
+        v = a.shape[-1]
         self.data_bn = nn.BatchNorm1d(channels * v)
         strides = [1 if i % 2 == 0 else 2 for i in range(len(widths))]
         cins = [channels, *widths[:-1]]
-        self.blocks = nn.ModuleList(_Block(i, o, s) for i, o, s in zip(cins, widths, strides))
+        self.blocks = nn.ModuleList(
+            _Block(i, o, s, tuple(a.shape)) for i, o, s in zip(cins, widths, strides)
+        )
         self.drop = nn.Dropout(0.3)
         self.fc = nn.Linear(widths[-1], n_classes)
 
@@ -174,6 +184,11 @@ def save_classifier(model: ActionClassifier, path: str | Path, extra: dict | Non
     tmp = path.with_name(path.name + ".tmp")
     torch.save(blob, tmp)
     os.replace(tmp, path)
+
+
+def classifier_meta(path: str | Path) -> dict:
+    """The JSON metadata saved with a classifier (constructor arguments, training data)."""
+    return json.loads(torch.load(path, map_location="cpu", weights_only=True)["meta_json"])
 
 
 def load_classifier(path: str | Path) -> tuple[ActionClassifier, dict]:
