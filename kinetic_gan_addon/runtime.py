@@ -6,7 +6,6 @@ messages. Failures are cached too, so a panel redraw never retries a broken file
 
 from __future__ import annotations
 
-import inspect
 import os
 from collections import OrderedDict
 from pathlib import Path
@@ -14,7 +13,7 @@ from pathlib import Path
 import bpy
 
 from .deps import model_runtime
-from .preferences import get_preferences
+from .preferences import get_preferences, torch_available
 
 CHECKPOINT_SUFFIXES = (".safetensors", ".pth", ".pt")
 T_MULTIPLE = 16  # generator lengths are multiples of 16 frames
@@ -71,11 +70,10 @@ def load(location: str, backend: str = "auto", device: str = "cpu", t_size: int 
         _cache.move_to_end(key)
         value = _cache[key]
     else:
-        kwargs = {"backend": backend, "t_size": t_size}
-        if "device" in inspect.signature(model_runtime.load_generator).parameters:
-            kwargs["device"] = device  # honoured by runtimes that place the torch model
         try:
-            value = model_runtime.load_generator(location, **kwargs)
+            value = model_runtime.load_generator(
+                location, backend=backend, t_size=t_size, device=device
+            )
         except (OSError, ValueError, KeyError, RuntimeError, ImportError) as exc:
             value = ModelError(f"Cannot read model {Path(location).name!r}: {exc}")
         _cache[key] = value
@@ -90,7 +88,10 @@ def generator_for(settings, context=None, frames: int | None = None):
     """The generator the settings choose, built for ``frames`` (default: ``settings.frames``)."""
     prefs = get_preferences(context)
     t_size = generator_length(settings.frames if frames is None else frames)
-    return load(model_location(settings, prefs), prefs.backend, prefs.device, t_size)
+    # the device only matters to the torch backend: numpy (chosen, or auto without torch) is CPU
+    uses_torch = prefs.backend != "numpy" and torch_available()
+    device = prefs.device if uses_torch else "cpu"
+    return load(model_location(settings, prefs), prefs.backend, device, t_size)
 
 
 def has_metres(generator) -> bool:

@@ -41,14 +41,17 @@ def resolve_model_path(path) -> Path:
 class LoadedGenerator:
     """A generator ready for inference (numpy or torch backend); see ``load_generator``."""
 
-    def __init__(self, checkpoint: Checkpoint, backend: str):
+    def __init__(self, checkpoint: Checkpoint, backend: str, device: str = "cpu"):
         self.checkpoint = checkpoint
         self.config = checkpoint.config
         self.backend = backend
+        self.device = device
         if backend == "torch":
             from .torch_backend import TorchGenerator
 
-            self._impl = TorchGenerator(checkpoint.config, checkpoint.params, checkpoint.w_mean)
+            self._impl = TorchGenerator(
+                checkpoint.config, checkpoint.params, checkpoint.w_mean, device=device
+            )
         else:
             self._impl = NumpyGenerator(checkpoint.config, checkpoint.params, checkpoint.w_mean)
         if self._impl.w_mean is None:  # computed once per loaded model, never per call
@@ -197,12 +200,16 @@ class LoadedGenerator:
         return joints[0] if single else joints
 
 
-def load_generator(path, backend: str = "auto", t_size: int | None = None) -> LoadedGenerator:
+def load_generator(
+    path, backend: str = "auto", t_size: int | None = None, device: str = "cpu"
+) -> LoadedGenerator:
     """Load our ``.safetensors`` or an authors' ``.pth`` for inference.
 
     :param path: a file, or ``"default"`` for ``models/cmu_default.safetensors``.
     :param backend: ``"numpy"``, ``"torch"`` or ``"auto"`` (torch when importable).
     :param t_size: frames T (authors' files do not store it: default 64; overrides ours).
+    :param device: where the torch backend computes (``"cpu"``, ``"cuda"``, ``"cuda:1"``); the
+        numpy backend is CPU only. Inputs and outputs are numpy arrays either way.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend: expected one of {BACKENDS}, got {backend!r}")
@@ -212,8 +219,17 @@ def load_generator(path, backend: str = "auto", t_size: int | None = None) -> Lo
             "backend='torch' needs torch, which is not installed; use backend='numpy'"
         )
     chosen = "torch" if (backend == "torch" or (backend == "auto" and have_torch)) else "numpy"
+    if chosen == "numpy" and device != "cpu":
+        why = "torch is not installed" if backend == "auto" else "backend='numpy' was asked for"
+        raise ValueError(
+            f"device {device!r} needs the torch backend ({why}); the numpy backend runs on the CPU"
+        )
+    if chosen == "torch":
+        from .torch_backend import check_device
+
+        check_device(device)  # before reading the file: a wrong device is the caller's error
     ck = load_checkpoint(resolve_model_path(path), t_size=t_size, use_torch=chosen == "torch")
-    return LoadedGenerator(ck, chosen)
+    return LoadedGenerator(ck, chosen, device=device)
 
 
 __all__ = ["CheckpointError", "LoadedGenerator", "load_generator", "models_dir"]

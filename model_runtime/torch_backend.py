@@ -57,8 +57,8 @@ def export_generator(
     return save_checkpoint(path, generator.params_numpy(), generator.cfg, w_mean, metadata)
 
 
-def _t(a: np.ndarray | None):
-    return None if a is None else torch.from_numpy(np.ascontiguousarray(a))
+def _t(a: np.ndarray | None, device: torch.device | str = "cpu"):
+    return None if a is None else torch.from_numpy(np.ascontiguousarray(a)).to(device)
 
 
 def _temporal_taps(c, z0, z2, r: int, axis: int) -> torch.Tensor:
@@ -75,7 +75,7 @@ def _temporal_taps(c, z0, z2, r: int, axis: int) -> torch.Tensor:
     last = c + z0
     last[hi] += z2[lo]
     shape = c.shape[: axis + 1] + (r,) + c.shape[axis + 1 :]
-    out = torch.empty(shape)
+    out = torch.empty(shape, dtype=c.dtype, device=c.device)
     if r > 2:
         out[head + (slice(None), slice(1, -1))] = (c + z0 + z2).unsqueeze(axis + 1)
     out[head + (slice(None), 0)] = first
@@ -86,12 +86,12 @@ def _temporal_taps(c, z0, z2, r: int, axis: int) -> torch.Tensor:
 class _TorchBlock:
     """Torch twin of ``numpy_backend._Block`` (same precomputed arrays)."""
 
-    def __init__(self, nb):
+    def __init__(self, nb, device: torch.device | str = "cpu"):
         self.spec, self.folded, self.has_res = nb.spec, nb.folded, nb.has_res
         self.n_first, self.time_last = nb.n_first, nb.time_last
-        self.w_first, self.mix_t = _t(nb.w_first), _t(nb.mix_t)
-        self.w_tcn, self.w_tcn_mid = _t(nb.w_tcn), _t(nb.w_tcn_mid)
-        self.bias, self.noise_w = _t(nb.bias), _t(nb.noise_w)
+        self.w_first, self.mix_t = _t(nb.w_first, device), _t(nb.mix_t, device)
+        self.w_tcn, self.w_tcn_mid = _t(nb.w_tcn, device), _t(nb.w_tcn_mid, device)
+        self.bias, self.noise_w = _t(nb.bias, device), _t(nb.noise_w, device)
 
     def __call__(self, x: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         """``x (V_in, N, T_in, Ci) -> (V, N, T_out, Co)`` (``(V, N, Co, T_out)`` if
@@ -140,18 +140,42 @@ class _TorchBlock:
 
 
 def _to_nctv(x: torch.Tensor, time_last: bool) -> np.ndarray:
-    return (x.permute(1, 2, 3, 0) if time_last else x.permute(1, 3, 2, 0)).contiguous().numpy()
+    return (
+        (x.permute(1, 2, 3, 0) if time_last else x.permute(1, 3, 2, 0)).contiguous().cpu().numpy()
+    )
+
+
+def check_device(device: str) -> torch.device:
+    """``torch.device(device)``, or ``ValueError`` naming what is missing for it."""
+    try:
+        dev = torch.device(device)
+    except RuntimeError as exc:
+        raise ValueError(f"device {device!r}: {exc}") from None
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(
+            f"device {device!r}: this torch has no usable CUDA GPU (torch.cuda.is_available() is "
+            f"False, torch {torch.__version__}); use device='cpu'"
+        )
+    return dev
 
 
 class TorchGenerator:
-    """Eval-mode generator on torch (CPU), same interface as ``NumpyGenerator``; numpy in/out."""
+    """Eval-mode generator on torch (CPU or a CUDA device), same interface as
+    ``NumpyGenerator``; numpy in and out."""
 
-    def __init__(self, config: GeneratorConfig, params: dict, w_mean: np.ndarray | None = None):
+    def __init__(
+        self,
+        config: GeneratorConfig,
+        params: dict,
+        w_mean: np.ndarray | None = None,
+        device: str = "cpu",
+    ):
         ref = NumpyGenerator(config, params, w_mean)
+        self.device = check_device(device)
         self.config, self.specs = config, ref.specs
-        self.emb = _t(ref.emb)
-        self.mlp = [(_t(w), _t(b)) for w, b in ref.mlp]
-        self.blocks = [_TorchBlock(b) for b in ref.blocks]
+        self.emb = _t(ref.emb, self.device)
+        self.mlp = [(_t(w, self.device), _t(b, self.device)) for w, b in ref.mlp]
+        self.blocks = [_TorchBlock(b, self.device) for b in ref.blocks]
         self.w_mean = ref.w_mean
         self.chunk = 32  # samples per pass through the blocks
 
@@ -170,17 +194,17 @@ class TorchGenerator:
 
         if z is None:
             z = w_mean_inputs(n, self.config.mapping_dim, seed)
-        w = self._mlp(torch.from_numpy(np.asarray(z, np.float32)))
-        self.w_mean = w.double().mean(0, keepdim=True).float().numpy()
+        w = self._mlp(torch.from_numpy(np.asarray(z, np.float32)).to(self.device))
+        self.w_mean = w.double().mean(0, keepdim=True).float().cpu().numpy()
         return self.w_mean
 
     @torch.inference_mode()
     def mapping(self, z, labels) -> np.ndarray:
-        return self._mapping(z, labels).numpy()
+        return self._mapping(z, labels).cpu().numpy()
 
     def _mapping(self, z, labels) -> torch.Tensor:
-        z = torch.from_numpy(np.asarray(z, np.float32))
-        lab = torch.from_numpy(np.asarray(labels, np.int64))
+        z = torch.from_numpy(np.asarray(z, np.float32)).to(self.device)
+        lab = torch.from_numpy(np.asarray(labels, np.int64)).to(self.device)
         return self._mlp(torch.cat((self.emb[lab], z), dim=1))
 
     @torch.inference_mode()
@@ -191,15 +215,16 @@ class TorchGenerator:
             wm = self.w_mean if w_mean is None else w_mean
             if wm is None:
                 raise ValueError("truncation (psi != 1) needs w_mean: call compute_w_mean() first")
-            wm = torch.from_numpy(np.asarray(wm, np.float32).reshape(1, -1))
+            wm = torch.from_numpy(np.asarray(wm, np.float32).reshape(1, -1)).to(self.device)
             w = wm + psi * (w - wm)
         n = w.shape[0]
         if noise is None:
-            noise = [torch.randn(n, 1, t, v) for t, v in self.noise_shapes()]
+            noise = [torch.randn(n, 1, t, v, device=self.device) for t, v in self.noise_shapes()]
         if len(noise) != len(self.blocks):
             raise ValueError(f"noise: expected {len(self.blocks)} arrays, got {len(noise)}")
         noise = [torch.as_tensor(np.asarray(nz, np.float32)) if not isinstance(nz, torch.Tensor) else nz
                  for nz in noise]  # fmt: skip
+        noise = [nz.to(self.device) for nz in noise]
         for i, (block, nz) in enumerate(zip(self.blocks, noise)):
             want = (n, 1, block.spec.t_out, block.spec.num_joints)
             if tuple(nz.shape) != want:

@@ -178,3 +178,35 @@ def test_panels_name_real_properties_operators_and_icons(addon):
         assert hasattr(bpy.ops.kinetic_gan, op) and getattr(bpy.ops.kinetic_gan, op).idname()
     row = bpy.context.scene.kinetic_gan.mapping.add().bl_rna.properties.keys()
     assert {"role", "bone", "chain"} <= set(row)
+
+
+def test_device_preference_reaches_the_torch_backend(addon):
+    bpy = addon
+    stored = bpy.context.preferences.addons["kinetic_gan_addon"].preferences
+    before = stored.backend, stored.device
+    try:
+        _check_device_preference(bpy, stored)
+    finally:
+        stored.backend, stored.device = before
+
+
+def _check_device_preference(bpy, stored):
+    from kinetic_gan_addon import runtime
+
+    s = bpy.context.scene.kinetic_gan
+    stored.backend, stored.device = "numpy", "cuda"
+    assert runtime.generator_for(s).backend == "numpy"  # numpy runs on the CPU, device unused
+    if not runtime.torch_available():
+        return
+    import torch
+
+    stored.backend, stored.device = "torch", "cpu"
+    g = runtime.generator_for(s)
+    assert (g.backend, g.device) == ("torch", "cpu")
+    stored.device = "cuda"
+    if torch.cuda.is_available():
+        assert runtime.generator_for(s).device == "cuda"
+    else:
+        _reference(bpy)
+        with pytest.raises(RuntimeError, match="no usable CUDA GPU"):
+            bpy.ops.kinetic_gan.generate_action()

@@ -166,3 +166,23 @@ def test_default_path_and_bad_arguments(tmp_path):
     p.write_bytes(b"not a model at all")
     with pytest.raises(CheckpointError, match="junk.safetensors"):
         load_generator(p, backend="numpy")
+
+
+def test_device_choice(tmp_path, pth, ref):
+    z, y = ref["z"], ref["y"]
+    noise = [ref[f"noise/{i}"] for i in range(7)]
+    cpu = load_generator(pth, backend="numpy").generate(y, z=z, noise=noise)
+    with pytest.raises(ValueError, match="device 'cuda' needs the torch backend"):
+        load_generator(pth, backend="numpy", device="cuda")
+    torch = pytest.importorskip("torch")
+    g = load_generator(pth, backend="torch", device="cpu")
+    assert g.device == "cpu" and np.allclose(g.generate(y, z=z, noise=noise), cpu, atol=1e-5)
+    with pytest.raises(ValueError, match="device 'gpu0'"):
+        load_generator(pth, backend="torch", device="gpu0")
+    if torch.cuda.is_available():
+        gpu = load_generator(pth, backend="torch", device="cuda")
+        assert np.allclose(gpu.generate(y, z=z, noise=noise), cpu, atol=5e-5)
+        assert np.allclose(gpu.w_mean, g.w_mean, atol=1e-5)
+    else:
+        with pytest.raises(ValueError, match=r"no usable CUDA GPU .*use device='cpu'"):
+            load_generator(pth, backend="torch", device="cuda")
