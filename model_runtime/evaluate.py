@@ -182,8 +182,9 @@ def comparison_sheet(data: dict, model: str, out: str | Path, per_class: int = 2
     as ``frames`` stick figures (the data preview's view and colours: left limbs orange, right
     blue)."""
     from .data.dataset import to_metres
-    from .data.preview import BG, CELL_H, CELL_W, FLOOR, LABEL_H, draw_figure, draw_text, write_png
+    from .data.preview import BG, CELL_H, CELL_W, FLOOR, LABEL_H, TEXT, draw_figure
     from .data.windows import facing_angle, rotate_z
+    from .pictures import draw_text, write_png
 
     k = len(data["class_names"])
     labels = np.repeat(np.arange(k), per_class)
@@ -201,8 +202,8 @@ def comparison_sheet(data: dict, model: str, out: str | Path, per_class: int = 2
         floor_row = top + row_h - 6
         img[floor_row, :] = FLOOR
         name = data["class_names"][c]
-        draw_text(img, 3, top + 2, f"{name}: real {data['clip'][i]}")
-        draw_text(img, CELL_W * len(ts) + gap + 3, top + 2, f"{name}: generated")
+        draw_text(img, 3, top + 3, f"{name}: real {data['clip'][i]}", TEXT)
+        draw_text(img, CELL_W * len(ts) + gap + 3, top + 3, f"{name}: generated", TEXT)
         for half, clip in enumerate((data["x"][i], gen[r])):
             w = to_metres(clip, data["norm_min"], data["norm_max"]).transpose(1, 2, 0)  # (T, V, 3)
             view = rotate_z(w, -facing_angle(w[0]) - np.pi / 2 + np.radians(30.0))

@@ -169,7 +169,7 @@ def test_fast_critic_equals_discriminator():
 
 
 def test_run_writes_log_checkpoint_and_pictures(tmp_path):
-    from model_runtime.data.preview import read_png_size
+    from model_runtime.pictures import read_png_size
 
     tr = Trainer(opts(tmp_path, sample_every=4, steps=8), log=lambda *_: None)
     assert tr.run(progress=False) == "done"

@@ -7,14 +7,12 @@ Contact sheet: one row per class; each cell is one generated clip drawn as stick
 from __future__ import annotations
 
 import json
-import os
-import struct
-import zlib
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from ..pictures import draw_line, draw_text, format_tick, text_size, write_png
 from ..skeletons import get_skeleton
 
 PALETTE = {
@@ -25,72 +23,92 @@ PALETTE = {
 }
 
 
-def write_png(path: str | Path, img: np.ndarray) -> None:
-    """Write an (H, W, 3) uint8 image as PNG (atomic)."""
-    img = np.ascontiguousarray(img, dtype=np.uint8)
-    h, w, _ = img.shape
-    raw = b"".join(b"\x00" + img[r].tobytes() for r in range(h))
-
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
-
-    png = (
-        b"\x89PNG\r\n\x1a\n"
-        + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-        + chunk(b"IDAT", zlib.compress(raw, 6))
-        + chunk(b"IEND", b"")
-    )
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_bytes(png)
-    os.replace(tmp, path)
+SERIES_TITLES = {
+    "d_loss": "D LOSS",
+    "g_loss": "G LOSS",
+    "wdist": "W-DISTANCE ESTIMATE",
+    "gp": "GRADIENT PENALTY",
+}
+INK = (60, 60, 60)
+GRID = (225, 225, 225)
 
 
-def draw_line(img: np.ndarray, p0, p1, color, width: int = 1) -> None:
-    """Rasterise a segment from p0 to p1 ((x, y) pixels) into img in place."""
-    n = int(max(abs(p1[0] - p0[0]), abs(p1[1] - p0[1]), 1)) + 1
-    xs = np.linspace(p0[0], p1[0], n).round().astype(int)
-    ys = np.linspace(p0[1], p1[1], n).round().astype(int)
-    h, w, _ = img.shape
-    r = width // 2
-    for dx in range(-r, r + 1):
-        for dy in range(-r, r + 1):
-            x, y = xs + dx, ys + dy
-            ok = (x >= 0) & (x < w) & (y >= 0) & (y < h)
-            img[y[ok], x[ok]] = color
+def _smooth(v: np.ndarray, width: int) -> np.ndarray:
+    """Centred moving average (NaN-aware) over ``width`` log rows."""
+    if width <= 1:
+        return v
+    ok = np.isfinite(v)
+    k = np.ones(width)
+    num = np.convolve(np.where(ok, v, 0.0), k, mode="same")
+    den = np.convolve(ok.astype(float), k, mode="same")
+    return np.where(den > 0, num / np.maximum(den, 1), np.nan)
 
 
-def loss_curve_image(log_path: str | Path, size=(360, 720)) -> np.ndarray:
-    """Loss curves from a log.jsonl: d_loss red, g_loss blue, W-distance estimate green,
-    gradient penalty grey; grey horizontal line = 0; x = D steps."""
+def nice_ticks(lo: float, hi: float, target: int = 5) -> np.ndarray:
+    """Round tick values (multiples of 1, 2 or 5 times a power of ten) within [lo, hi]."""
+    raw = max(hi - lo, 1e-12) / target
+    mag = 10.0 ** np.floor(np.log10(raw))
+    step = mag * min((m for m in (1, 2, 5, 10) if m * mag >= raw), default=10)
+    first = np.ceil(lo / step) * step
+    return np.arange(first, hi + 1e-9 * step, step)
+
+
+def loss_curve_image(log_path: str | Path, size=(600, 760)) -> np.ndarray:
+    """Loss curves from a log.jsonl, one panel per series (D loss, G loss, W-distance estimate,
+    gradient penalty), each with its own y range (1st-99th percentile), a zero line, y ticks,
+    the logged values light and their moving average dark; x = D steps, ticked below."""
     h, w = size
     img = np.full((h, w, 3), 255, np.uint8)
     rows = [json.loads(s) for s in Path(log_path).read_text().splitlines() if s.strip()]
     if len(rows) < 2:
+        draw_text(img, 10, 10, "NOT ENOUGH LOG LINES YET", INK)
         return img
     steps = np.array([r["step"] for r in rows], float)
-    series = {k: np.array([r.get(k, np.nan) for r in rows], float) for k in PALETTE}
-    vals = np.concatenate([v[np.isfinite(v)] for v in series.values()])
-    lo, hi = np.percentile(vals, 1), np.percentile(vals, 99)
-    lo, hi = min(lo, 0.0), max(hi, 0.0)
-    if hi - lo < 1e-9:
-        hi = lo + 1.0
-    m = 10
+    left, right, top, bottom = 58, 12, 4, 22
+    names = [k for k in PALETTE if any(np.isfinite(r.get(k, np.nan)) for r in rows)]
+    ph = (h - top - bottom) // max(len(names), 1)
+    x0, x1 = left, w - right
+    s0, s1 = steps[0], max(steps[-1], steps[0] + 1)
 
-    def px(s, v):
-        x = m + (s - steps[0]) / max(steps[-1] - steps[0], 1) * (w - 2 * m)
-        y = h - m - (np.clip(v, lo, hi) - lo) / (hi - lo) * (h - 2 * m)
-        return x, y
+    def px(st):
+        return x0 + (st - s0) / (s1 - s0) * (x1 - x0)
 
-    zx0, zy = px(steps[0], 0.0)
-    draw_line(img, (m, zy), (w - m, zy), (200, 200, 200))
-    for k, v in series.items():
+    for i, k in enumerate(names):
+        v = np.array([r.get(k, np.nan) for r in rows], float)
         ok = np.isfinite(v)
-        if ok.sum() < 2:
-            continue
-        xs, ys = px(steps[ok], v[ok])
-        for i in range(len(xs) - 1):
-            draw_line(img, (xs[i], ys[i]), (xs[i + 1], ys[i + 1]), PALETTE[k])
+        lo, hi = np.percentile(v[ok], 1), np.percentile(v[ok], 99)
+        if 0.0 < lo < 0.25 * hi:  # nearly down to zero: show zero
+            lo = 0.0
+        if hi - lo < 1e-9:
+            lo, hi = lo - 0.5, hi + 0.5
+        py0, py1 = top + i * ph + 14, top + (i + 1) * ph - 6
+
+        def py(val, py0=py0, py1=py1, lo=lo, hi=hi):
+            return py1 - (np.clip(val, lo, hi) - lo) / (hi - lo) * (py1 - py0)
+
+        img[py0 : py1 + 1, x0] = INK
+        img[py1, x0 : x1 + 1] = GRID
+        for tick in (lo, hi) + ((0.0,) if lo < 0 < hi else ()):
+            ty = int(round(py(tick)))
+            draw_line(img, (x0 + 1, ty), (x1, ty), GRID if tick != 0 else (180, 180, 180))
+            label = format_tick(float(tick))
+            tw, _ = text_size(label)
+            draw_text(img, x0 - 4 - tw, ty - 3, label, INK)
+        draw_text(img, x0 + 4, top + i * ph + 3, SERIES_TITLES.get(k, k.upper()), PALETTE[k])
+        light = tuple(int(255 - (255 - c) * 0.3) for c in PALETTE[k])
+        sm = _smooth(v, max(1, len(v) // 60))
+        for series, color in ((v, light), (sm, PALETTE[k])):
+            good = np.isfinite(series)
+            xs, ys = px(steps[good]), py(series[good])
+            for j in range(len(xs) - 1):
+                draw_line(img, (xs[j], ys[j]), (xs[j + 1], ys[j + 1]), color)
+    for tick in nice_ticks(s0, s1):
+        tx = int(round(px(tick)))
+        img[h - bottom : h - bottom + 3, tx] = INK
+        label = f"{int(round(tick))}"
+        tw, _ = text_size(label)
+        draw_text(img, min(max(tx - tw // 2, 0), w - tw - 1), h - bottom + 5, label, INK)
+    draw_text(img, x1 - text_size("D STEPS")[0], h - 8, "D STEPS", INK)
     return img
 
 
@@ -102,9 +120,11 @@ def contact_sheet(
     cell: int = 120,
     frames: int = 4,
     scale: float | None = None,
+    names=None,
 ) -> np.ndarray:
     """Stick figures of clips ``(N, T, V, 3)`` (metres, Z up), one row per class, clips of that
-    class side by side; each cell overlays ``frames`` frames from light (early) to dark (late)."""
+    class side by side; each cell overlays ``frames`` frames from light (early) to dark (late).
+    ``names``: class names written at the top left of their rows."""
     per = [np.flatnonzero(labels == c) for c in range(n_classes)]
     cols = max(1, max(len(p) for p in per))
     img = np.full((cell * n_classes, cell * cols, 3), 255, np.uint8)
@@ -125,6 +145,8 @@ def contact_sheet(
                     b = (ox + (pts[p, 0] - root[0]) * scale, oy - pts[p, 2] * scale)
                     draw_line(img, a, b, color)
         img[(c + 1) * cell - 1, :] = 220
+        if names is not None and c < len(names):
+            draw_text(img, 4, c * cell + 4, str(names[c]).replace("_", " "), (90, 90, 90))
     return img
 
 
@@ -154,6 +176,6 @@ def write_run_pngs(trainer, per_class: int = 4) -> None:
     g.train(was_training)
     j = to_metres(x, t.data["norm_min"], t.data["norm_max"])
     parents = get_skeleton("ntu25" if j.shape[2] == 25 else "h36m16").parents
-    img = contact_sheet(j, labels.cpu().numpy(), k, parents)
+    img = contact_sheet(j, labels.cpu().numpy(), k, parents, names=list(t.data["class_names"]))
     write_png(out / f"samples_{t.step:07d}.png", img)
     write_png(out / "samples_last.png", img)
