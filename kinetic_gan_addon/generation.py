@@ -16,8 +16,10 @@ import numpy as np
 
 from . import bridge, mapping, runtime
 from .compat import actions
-from .deps import rigs
+from .deps import rigs, submodule
 from .scene import apply_motion
+
+quality = submodule("model_runtime.quality")
 
 
 class GenerationError(Exception):
@@ -31,6 +33,7 @@ class GenerationResult:
     joints: np.ndarray  # (N, T, V, 3) the retargeted joints, armature space, scene fps
     timings: dict = field(default_factory=dict)  # seconds: generate, retarget, keyframe
     frame_range: tuple[int, int] = (1, 1)
+    warnings: list[str] = field(default_factory=list)  # kept, but worth a look (implausible)
 
     def summary(self) -> str:
         ms = {k: 1e3 * v for k, v in self.timings.items()}
@@ -64,6 +67,22 @@ def class_index(generator, class_name: str) -> int:
     raise GenerationError(
         f"The model has no action class {class_name!r}: pick one of its classes ({shown})"
     )
+
+
+def plausibility_warnings(
+    joints: np.ndarray, seeds: list[int], psi: float, first_frame: int = 1
+) -> list[str]:
+    """A message per generated clip ``(N, T, V, 3)`` whose joints fly implausibly far from the
+    pelvis; frames are numbered from ``first_frame`` (the scene frame of the first key)."""
+    out = []
+    for i, r in enumerate(quality.reach(joints)):
+        if r.metres > quality.MAX_REACH_M:
+            out.append(
+                f"Seed {seeds[i]} looks broken: a joint gets {r.metres:.1f} m from the pelvis at "
+                f"frame {first_frame + r.frame} (people reach about 1.1 m). Try another seed"
+                + (f" or a lower psi than {psi:.2f}" if psi > 0.5 else "")
+            )
+    return out
 
 
 def motion_joints(generator, settings, scene_fps: float) -> tuple[np.ndarray, float]:
@@ -152,12 +171,14 @@ def generate_actions(
     end = start + joints.shape[1] - 1
     if settings.set_frame_range:
         scene.frame_end = end
+    seeds = [settings.seed + i for i in range(len(joints))]
     return GenerationResult(
         actions=created,
         results=results,
         joints=joints,
         timings={"generate": t1 - t0, "retarget": t2 - t1, "keyframe": t3 - t2},
         frame_range=(start, end),
+        warnings=plausibility_warnings(joints, seeds, settings.psi, first_frame=start),
     )
 
 

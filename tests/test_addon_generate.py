@@ -36,6 +36,11 @@ def _isolate_rigify() -> bool:
 
 @pytest.fixture(scope="session")
 def model_path(tmp_path_factory):
+    return tiny_model(tmp_path_factory.mktemp("models") / "tiny.safetensors")
+
+
+def tiny_model(path, norm_min=(-0.4, -0.4, 0.0), norm_max=(0.4, 0.4, 1.8)):
+    """A random-weight generator file; its output spans the ``norm_min..norm_max`` box (m)."""
     from kinetic_gan_addon.deps import submodule
 
     config_mod = submodule("model_runtime.config")
@@ -49,8 +54,8 @@ def model_path(tmp_path_factory):
         widths=(32, 16, 16, 8, 8),
         class_names=CLASSES,
         fps=30.0,
-        norm_min=[-0.4, -0.4, 0.0],
-        norm_max=[0.4, 0.4, 1.8],
+        norm_min=list(norm_min),
+        norm_max=list(norm_max),
         dataset="test",
     )
     rng = np.random.default_rng(0)
@@ -62,7 +67,6 @@ def model_path(tmp_path_factory):
             params[key] = rng.uniform(0.5, 1.5, shape).astype(np.float32)
         else:
             params[key] = rng.normal(scale=0.3, size=shape).astype(np.float32)
-    path = tmp_path_factory.mktemp("models") / "tiny.safetensors"
     ckpt.save_checkpoint(path, params, cfg)
     return path
 
@@ -312,3 +316,18 @@ def test_face_rig_turns_the_motion_to_the_rigs_front(addon):
     # off: the rig's armature-space heading is the model's
     want = np.arctan2(model_facing[1], model_facing[0]) + 0.6
     assert abs(np.angle(np.exp(1j * (facings[False] - want)))) < np.radians(3.0)
+
+
+def test_implausible_motion_is_kept_with_a_warning(addon, tmp_path):
+    bpy = addon
+    rig = _reference(bpy)
+    s = bpy.context.scene.kinetic_gan
+    assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
+    assert "looks broken" not in s.last_report  # the tiny model stays inside a 0.8 m box
+    # the same weights spread over a 10 m box: joints fly metres from the pelvis
+    s.model_path = str(tiny_model(tmp_path / "wild.safetensors", (-5, -5, -5), (5, 5, 5)))
+    s.variants = 2
+    assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
+    assert rig.animation_data.action.name.startswith(f"KGAN_walk_s{s.seed}")  # still written
+    assert s.last_report.count("looks broken") == 2
+    assert f"Seed {s.seed} looks broken" in s.last_report and f"Seed {s.seed + 1}" in s.last_report

@@ -40,8 +40,10 @@ class KINETIC_GAN_OT_generate_action(bpy.types.Operator):
         finally:
             wm.progress_end()
         summary = result.summary()
-        context.scene.kinetic_gan.last_report = summary
+        context.scene.kinetic_gan.last_report = " ".join([summary, *result.warnings])
         self.report({"INFO"}, summary)
+        for warning in result.warnings:
+            self.report({"WARNING"}, warning)
         screen = context.screen
         if screen is not None and not bpy.app.background and not screen.is_animation_playing:
             context.scene.frame_set(result.frame_range[0])
