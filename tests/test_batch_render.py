@@ -95,6 +95,10 @@ def test_full_run_outputs(reference):
         assert labels["frames"] == 8 and labels["resolution"] == [64, 48] and labels["fps"] == 30.0
         assert labels["model"]["hash"] and labels["character"]["kind"] == "mannequin"
         assert labels["model"]["backend"] == "numpy"
+        j3 = np.load(clip / "joints3d.npy")
+        reach = np.linalg.norm(j3 - j3[:, :1], axis=-1).max()
+        assert labels["plausibility"]["max_reach_m"] == pytest.approx(reach, abs=1e-4)
+        assert labels["plausibility"]["implausible"] == (reach > 1.5)
         assert len(labels["cameras"]) == 2
         assert np.load(clip / "joints3d.npy").shape == (8, 25, 3)
         for cam in labels["cameras"]:

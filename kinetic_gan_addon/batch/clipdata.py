@@ -19,6 +19,7 @@ from .spec import Spec
 
 LABELS_VERSION = 1
 SPINE_BASE = 0
+quality = submodule("model_runtime.quality")
 
 
 @dataclass(frozen=True)
@@ -122,9 +123,15 @@ def write_clip_data(
     """Write the clip's label files into ``stage``; returns their names."""
     w, h = spec.resolution
     names = []
-    files.write_json(
-        stage / "labels.json", labels(item, spec, info, views, character, engine), False
-    )
+    lab = labels(item, spec, info, views, character, engine)
+    (reach,) = quality.reach(joints)
+    lab["plausibility"] = {
+        "max_reach_m": round(reach.metres, 4),  # farthest joint from the pelvis (SpineBase)
+        "frame": reach.frame,
+        "joint": reach.joint,
+        "implausible": bool(reach.metres > quality.MAX_REACH_M),
+    }
+    files.write_json(stage / "labels.json", lab, False)
     names.append("labels.json")
     files.write_npy(stage / "joints3d.npy", joints.astype(np.float32), False)
     names.append("joints3d.npy")
