@@ -44,7 +44,9 @@ test: lint test-b45 test-b53
 extension: $(B53)/.stamp
 	$(B53)/bin/python -m tools.build_extension --out dist
 
+# a fresh folder each time: a data set of an older bundled model is not resumed into
 demo: $(B53)/.stamp
+	rm -rf out/demo
 	$(B53)/bin/python -m kinetic_gan_addon.batch render $(DEMO_SPEC) --out out/demo
 
 # Benchmarks print numbers and ratios; they are not part of `make test`.
