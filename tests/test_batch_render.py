@@ -99,6 +99,8 @@ def test_full_run_outputs(reference):
         reach = np.linalg.norm(j3 - j3[:, :1], axis=-1).max()
         assert labels["plausibility"]["max_reach_m"] == pytest.approx(reach, abs=1e-4)
         assert labels["plausibility"]["implausible"] == (reach > 1.5)
+        k = labels["plausibility"]["redraws"]  # the spec's default: implausible = "redraw"
+        assert labels["plausibility"]["motion_seed"] == 7 + k * 1_000_000_007
         assert len(labels["cameras"]) == 2
         assert np.load(clip / "joints3d.npy").shape == (8, 25, 3)
         for cam in labels["cameras"]:

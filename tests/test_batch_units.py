@@ -339,3 +339,34 @@ def test_demo_spec_fits_the_bundled_model():
         pytest.skip("the bundled model models/cmu_default.safetensors is not there yet")
     p = driver.prepare(REPO / "examples" / "demo.toml")
     assert len(p.plan) == 4 and {i.class_name for i in p.plan} == {"walk", "jump"}
+
+
+def test_implausible_draws_are_redrawn_deterministically():
+    from kinetic_gan_addon.batch import motion
+    from kinetic_gan_addon.deps import model_runtime, submodule
+
+    quality = submodule("model_runtime.quality")
+    g = model_runtime.load_generator("default", backend="numpy")
+    info = motion.ModelInfo(list(g.classes), float(g.config.fps), int(g.config.t_size), "m", "h")
+    walk = list(g.classes).index("walk")
+    draws = [motion.clip_joints(g, info, walk, s, 1.0, 64, 30.0) for s in range(60)]
+    bad = [s for s, j in enumerate(draws) if quality.implausible(j[None])]
+    assert bad, "the bundled model gives some implausible walks at psi 1 (model card: ~8 %)"
+    s = bad[0]
+    d = motion.plausible_clip_joints(g, info, walk, s, 1.0, 64, 30.0)
+    assert d.redraws >= 1 and d.motion_seed == s + d.redraws * motion.REDRAW_STRIDE
+    assert not quality.implausible(d.joints[None])
+    again = motion.plausible_clip_joints(g, info, walk, s, 1.0, 64, 30.0)
+    assert np.array_equal(again.joints, d.joints)  # same clip on every machine and shard
+    kept = motion.plausible_clip_joints(g, info, walk, s, 1.0, 64, 30.0, redraw=False)
+    assert kept.redraws == 0 and np.array_equal(kept.joints, draws[s])
+    good = next(i for i in range(60) if i not in bad)
+    assert motion.plausible_clip_joints(g, info, walk, good, 1.0, 64, 30.0).redraws == 0
+
+
+def test_implausible_option_is_checked(tmp_path):
+    spec = parse_spec(write_spec(tmp_path, MINIMAL))
+    assert spec.implausible == "redraw"
+    text = MINIMAL.replace("[motion]", '[motion]\nimplausible = "skip"')
+    with pytest.raises(SpecError, match=r"implausible.*expected one of redraw, keep"):
+        parse_spec(write_spec(tmp_path, text, "bad.toml"))

@@ -119,8 +119,10 @@ def write_clip_data(
     character: dict,
     engine: str,
     rig_joints: np.ndarray | None = None,
+    drawn=None,
 ) -> list[str]:
-    """Write the clip's label files into ``stage``; returns their names."""
+    """Write the clip's label files into ``stage``; returns their names. ``drawn``: the
+    :class:`motion.Drawn` the joints come from (its seed and redraw count are recorded)."""
     w, h = spec.resolution
     names = []
     lab = labels(item, spec, info, views, character, engine)
@@ -130,6 +132,8 @@ def write_clip_data(
         "frame": reach.frame,
         "joint": reach.joint,
         "implausible": bool(reach.metres > quality.MAX_REACH_M),
+        "redraws": drawn.redraws if drawn is not None else 0,
+        "motion_seed": drawn.motion_seed if drawn is not None else item.seed,
     }
     files.write_json(stage / "labels.json", lab, False)
     names.append("labels.json")

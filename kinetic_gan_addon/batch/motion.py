@@ -8,6 +8,8 @@ import numpy as np
 from ..deps import model_runtime, submodule
 from .spec import Spec, SpecError
 
+quality = submodule("model_runtime.quality")
+
 
 @dataclass(frozen=True)
 class ModelInfo:
@@ -74,3 +76,32 @@ def clip_joints(g, info: ModelInfo, class_id: int, seed: int, psi: float, frames
     out = g.generate(np.array([class_id]), seeds=[seed], psi=psi)  # (1, C, T, V)
     joints = np.asarray(g.to_joints(out), dtype=np.float64)[0]  # (T, V, 3)
     return resample(joints, info.fps, fps, frames)
+
+
+MAX_REDRAWS = 8
+REDRAW_STRIDE = 1_000_000_007  # redraw k uses seed + k * stride: far from every plan seed
+
+
+@dataclass(frozen=True)
+class Drawn:
+    joints: np.ndarray  # (frames, 25, 3) metres
+    motion_seed: int  # the seed that made them
+    redraws: int  # how many implausible draws came before
+
+
+def plausible_clip_joints(
+    g, info: ModelInfo, class_id: int, seed: int, psi: float, frames: int, fps: float,
+    redraw: bool = True,
+) -> Drawn:  # fmt: skip
+    """:func:`clip_joints`, drawn again with derived seeds while a joint flies implausibly far from
+    the pelvis (``model_runtime.quality``); after ``MAX_REDRAWS`` the least implausible draw."""
+    best = None
+    for k in range(MAX_REDRAWS + 1 if redraw else 1):
+        s = seed + k * REDRAW_STRIDE
+        joints = clip_joints(g, info, class_id, s, psi, frames, fps)
+        (r,) = quality.reach(joints)
+        if r.metres <= quality.MAX_REACH_M:
+            return Drawn(joints, s, k)
+        if best is None or r.metres < best[0]:
+            best = (r.metres, Drawn(joints, s, k))
+    return best[1]

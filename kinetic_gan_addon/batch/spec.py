@@ -62,6 +62,7 @@ class Spec:
     psi: tuple[float, float] = (1.0, 1.0)
     frames: int = 32
     fps: float = 30.0
+    implausible: str = "redraw"  # "redraw": draw again (up to MAX_REDRAWS times); "keep"
     # [character]
     blend: str | None = None
     armature: str | None = None
@@ -99,6 +100,8 @@ class Spec:
         return p if p.is_absolute() else self.base_dir / p
 
 
+IMPLAUSIBLE_CHOICES = ("redraw", "keep")
+
 # table -> {field: kind}; kinds are checked by _convert.
 SCHEMA = {
     "model": {"path": "str", "backend": "str", "t_size": "posint"},
@@ -109,6 +112,7 @@ SCHEMA = {
         "psi": "range",
         "frames": "posint",
         "fps": "posfloat",
+        "implausible": "str",
     },
     "character": {"blend": "str", "armature": "str", "preset": "str"},
     "lighting": {
@@ -319,6 +323,12 @@ def _check(reader: _Reader, spec: Spec) -> None:
     if spec.video not in VIDEO_FORMATS:
         raise reader.error(
             "outputs", "video", f"expected one of {', '.join(VIDEO_FORMATS)}, got {spec.video!r}"
+        )
+    if spec.implausible not in IMPLAUSIBLE_CHOICES:
+        raise reader.error(
+            "motion",
+            "implausible",
+            f"expected one of {', '.join(IMPLAUSIBLE_CHOICES)}, got {spec.implausible!r}",
         )
     if spec.backend not in ("auto", "numpy", "torch"):
         raise reader.error(

@@ -68,9 +68,11 @@ def render_clip(
         shutil.rmtree(stage_dir)
     stage_dir.mkdir()
     try:
-        joints = motion.clip_joints(
-            worker.generator, worker.info, item.class_id, item.seed, item.psi, item.frames, item.fps
-        )
+        drawn = motion.plausible_clip_joints(
+            worker.generator, worker.info, item.class_id, item.seed, item.psi, item.frames,
+            item.fps, redraw=spec.implausible == "redraw",
+        )  # fmt: skip
+        joints = drawn.joints
         views = clipdata.clip_cameras(item, joints, spec.resolution)
         rig_joints = worker.stage.pose(item.name, joints, item.fps)
         worker.stage.light(item.lighting)
@@ -84,6 +86,7 @@ def render_clip(
             worker.stage.character_info,
             worker.engine,
             rig_joints,
+            drawn=drawn,
         )
         rendered: list[Path] = []
         for i, view in enumerate(views):
