@@ -14,6 +14,8 @@ import zlib
 
 import numpy as np
 
+from .data.npzio import atomic_write
+
 GLYPH_W, GLYPH_H = 5, 7
 ADVANCE = GLYPH_W + 1  # one blank column between characters
 
@@ -99,7 +101,8 @@ def format_tick(v: float) -> str:
 
 
 def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
-    """Write an ``(H, W, 3)`` uint8 RGB image as PNG (to a temporary name, then renamed)."""
+    """Write an ``(H, W, 3)`` uint8 RGB image as PNG (to a temporary name, then renamed; the
+    folder is created when missing)."""
     img = np.ascontiguousarray(image, dtype=np.uint8)
     if img.ndim != 3 or img.shape[2] != 3:
         raise ValueError(f"expected (H, W, 3) uint8, got {img.shape}")
@@ -113,15 +116,7 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
     png += chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
     png += chunk(b"IDAT", zlib.compress(raw, 9))
     png += chunk(b"IEND", b"")
-    path = os.fspath(path)
-    tmp = f"{path}.tmp{os.getpid()}"
-    try:
-        with open(tmp, "wb") as f:
-            f.write(png)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    atomic_write(path, lambda f: f.write(png))
 
 
 def read_png_size(path: str | os.PathLike) -> tuple[int, int]:

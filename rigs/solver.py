@@ -246,14 +246,10 @@ def turn_to_face(x: np.ndarray, facing: np.ndarray) -> tuple[np.ndarray, float]:
     """Rotate joints ``(T, 25, 3)`` about the vertical through the first frame's SpineBase so the
     first frame faces ``facing`` (horizontal); returns the turned joints and the angle (rad)."""
     have = facing_of(x[0])
-    turn = float(np.arctan2(facing[1], facing[0]) - np.arctan2(have[1], have[0]))
-    c, s_ = np.cos(turn), np.sin(turn)
+    turn = float(wrap_angle(np.arctan2(facing[1], facing[0]) - np.arctan2(have[1], have[0])))
+    rot = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), turn)
     pivot = np.array([x[0, J["SpineBase"], 0], x[0, J["SpineBase"], 1], 0.0])
-    d = x - pivot
-    out = d.copy()
-    out[..., 0] = c * d[..., 0] - s_ * d[..., 1]
-    out[..., 1] = s_ * d[..., 0] + c * d[..., 1]
-    return out + pivot, float(wrap_angle(turn))
+    return (x - pivot) @ rot.T + pivot, turn
 
 
 def retarget(

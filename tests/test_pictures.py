@@ -39,9 +39,9 @@ def test_png_round_trip_and_no_partial_file(tmp_path):
     assert np.array_equal(_decode_rgb(tmp_path / "a.png"), img)
     with pytest.raises(ValueError, match=r"expected \(H, W, 3\)"):
         write_png(tmp_path / "b.png", img[..., 0])
-    with pytest.raises(FileNotFoundError):
-        write_png(tmp_path / "missing" / "c.png", img)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png"]
+    write_png(tmp_path / "new" / "c.png", img)  # the folder is made
+    assert np.array_equal(_decode_rgb(tmp_path / "new" / "c.png"), img)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["a.png", "c.png", "new"]
 
 
 def test_text_stays_in_its_box_and_spells_distinct_glyphs():
