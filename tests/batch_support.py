@@ -7,9 +7,7 @@ The spec is the minimal one the batch renderer must accept as written (2 classes
 import time
 from pathlib import Path
 
-import numpy as np
-
-from kinetic_gan_addon.deps import submodule
+from model_support import random_generator
 
 CLASSES = ["walk", "jump", "run"]
 MINIMAL = """\
@@ -41,31 +39,9 @@ def spec_text(model: Path, backend: str | None = None) -> str:
 
 def random_model(path: Path) -> Path:
     """A small generator with random weights whose classes include walk and jump."""
-    checkpoint = submodule("model_runtime.checkpoint")
-    config_mod = submodule("model_runtime.config")
-    arch = submodule("model_runtime.architecture")
-    cfg = config_mod.GeneratorConfig(
-        n_classes=3,
-        latent_dim=16,
-        t_size=32,
-        mlp_dim=2,
-        widths=(16, 16, 8, 8, 8),
-        class_names=CLASSES,
-        norm_min=[-0.6, -0.6, 0.0],
-        norm_max=[0.6, 0.6, 1.7],
+    return random_generator(
+        path, CLASSES, (16, 16, 8, 8, 8), [-0.6, -0.6, 0.0], [0.6, 0.6, 1.7], unit_norms=True
     )
-    rng = np.random.default_rng(0)
-    params = {}
-    for key, shape in arch.generator_param_shapes(cfg).items():
-        if key.endswith("num_batches_tracked"):
-            params[key] = np.zeros(shape, np.int64)
-        elif key.endswith("running_var") or key.endswith(".weight") and len(shape) == 1:
-            params[key] = np.ones(shape, np.float32)
-        elif key.startswith("edge_importance"):
-            params[key] = np.ones(shape, np.float32)
-        else:
-            params[key] = (rng.standard_normal(shape) * 0.3).astype(np.float32)
-    return checkpoint.save_checkpoint(path, params, cfg)
 
 
 def tree(out: Path) -> dict[str, bytes]:

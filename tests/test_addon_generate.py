@@ -41,34 +41,11 @@ def model_path(tmp_path_factory):
 
 def tiny_model(path, norm_min=(-0.4, -0.4, 0.0), norm_max=(0.4, 0.4, 1.8)):
     """A random-weight generator file; its output spans the ``norm_min..norm_max`` box (m)."""
-    from kinetic_gan_addon.deps import submodule
+    from model_support import random_generator
 
-    config_mod = submodule("model_runtime.config")
-    arch = submodule("model_runtime.architecture")
-    ckpt = submodule("model_runtime.checkpoint")
-    cfg = config_mod.GeneratorConfig(
-        n_classes=3,
-        latent_dim=16,
-        t_size=32,
-        mlp_dim=2,
-        widths=(32, 16, 16, 8, 8),
-        class_names=CLASSES,
-        fps=30.0,
-        norm_min=list(norm_min),
-        norm_max=list(norm_max),
-        dataset="test",
+    return random_generator(
+        path, CLASSES, (32, 16, 16, 8, 8), norm_min, norm_max, fps=30.0, dataset="test"
     )
-    rng = np.random.default_rng(0)
-    params = {}
-    for key, shape in arch.generator_param_shapes(cfg).items():
-        if key.endswith("num_batches_tracked"):
-            params[key] = np.zeros(shape, dtype=np.int64)
-        elif key.endswith("running_var"):
-            params[key] = rng.uniform(0.5, 1.5, shape).astype(np.float32)
-        else:
-            params[key] = rng.normal(scale=0.3, size=shape).astype(np.float32)
-    ckpt.save_checkpoint(path, params, cfg)
-    return path
 
 
 @pytest.fixture

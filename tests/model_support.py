@@ -1,0 +1,51 @@
+"""A tiny random-weight generator file for tests that need a model but not a trained one.
+
+Its motions are meaningless but deterministic; the output spans the ``norm_min..norm_max`` box
+(metres). Written with model_runtime's own ``save_checkpoint``.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from kinetic_gan_addon.deps import submodule
+
+
+def random_generator(
+    path: Path,
+    class_names,
+    widths,
+    norm_min,
+    norm_max,
+    unit_norms: bool = False,
+    **config,
+) -> Path:
+    """3 classes-or-so, latent 16, T = 32, mapping depth 2. ``unit_norms``: BatchNorm scales and
+    variances and the edge importances are 1 (else random like every other weight)."""
+    checkpoint = submodule("model_runtime.checkpoint")
+    config_mod = submodule("model_runtime.config")
+    arch = submodule("model_runtime.architecture")
+    cfg = config_mod.GeneratorConfig(
+        n_classes=len(class_names),
+        latent_dim=16,
+        t_size=32,
+        mlp_dim=2,
+        widths=tuple(widths),
+        class_names=list(class_names),
+        norm_min=list(norm_min),
+        norm_max=list(norm_max),
+        **config,
+    )
+    rng = np.random.default_rng(0)
+    params = {}
+    for key, shape in arch.generator_param_shapes(cfg).items():
+        unit = key.endswith("running_var") or key.endswith(".weight") and len(shape) == 1
+        if key.endswith("num_batches_tracked"):
+            params[key] = np.zeros(shape, np.int64)
+        elif unit_norms and (unit or key.startswith("edge_importance")):
+            params[key] = np.ones(shape, np.float32)
+        elif key.endswith("running_var"):
+            params[key] = rng.uniform(0.5, 1.5, shape).astype(np.float32)
+        else:
+            params[key] = (rng.standard_normal(shape) * 0.3).astype(np.float32)
+    return Path(checkpoint.save_checkpoint(path, params, cfg))
