@@ -56,15 +56,20 @@ def _cmd(setup, out, *extra):
     ]
 
 
-def _run(setup, out, *extra, check=True):
-    proc = subprocess.run(
-        _cmd(setup, out, *extra),
+def _batch(env, *args):
+    """``python -m kinetic_gan_addon.batch ARGS`` from the repository, output captured."""
+    return subprocess.run(
+        [sys.executable, "-m", "kinetic_gan_addon.batch", *map(str, args)],
         capture_output=True,
         text=True,
         cwd=REPO,
-        env=setup["env"],
+        env=env,
         timeout=300,
     )
+
+
+def _run(setup, out, *extra, check=True):
+    proc = _batch(setup["env"], "render", setup["spec"], "--out", out, *extra)
     if check:
         assert proc.returncode == 0, proc.stderr[-3000:]
     return proc
@@ -144,13 +149,7 @@ def test_unknown_class_writes_nothing(setup, tmp_path):
     spec = tmp_path / "bad.toml"
     spec.write_text(setup["spec"].read_text().replace('"jump"', '"jmup"'))
     out = tmp_path / "out"
-    proc = subprocess.run(
-        [sys.executable, "-m", "kinetic_gan_addon.batch", "render", str(spec), "--out", str(out)],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        env=setup["env"],
-    )
+    proc = _batch(setup["env"], "render", spec, "--out", out)
     assert proc.returncode == 2 and "motion.classes" in proc.stderr and "'jmup'" in proc.stderr
     assert not out.exists()
 
@@ -328,14 +327,7 @@ def test_user_character_from_a_blend_file(setup, tmp_path):
         text + '\n[character]\nblend = "hero.blend"\narmature = "Hero"\npreset = "ntu25"\n'
     )
     out = tmp_path / "out"
-    proc = subprocess.run(
-        [sys.executable, "-m", "kinetic_gan_addon.batch", "render", str(spec), "--out", str(out)],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        env=setup["env"],
-        timeout=300,
-    )
+    proc = _batch(setup["env"], "render", spec, "--out", out)
     assert proc.returncode == 0, proc.stderr[-3000:]
     clip = out / "clips" / "S001P001R001A001"
     labels = json.loads((clip / "labels.json").read_text())
@@ -348,22 +340,7 @@ def test_user_character_from_a_blend_file(setup, tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(spec.read_text().replace('armature = "Hero"', 'armature = "Villain"'))
     out_bad = tmp_path / "out_bad"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "kinetic_gan_addon.batch",
-            "render",
-            str(bad),
-            "--out",
-            str(out_bad),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        env=setup["env"],
-        timeout=300,
-    )
+    proc = _batch(setup["env"], "render", bad, "--out", out_bad)
     assert proc.returncode == 2 and "character.armature" in proc.stderr and "Villain" in proc.stderr
     assert not out_bad.exists()
 
@@ -377,14 +354,7 @@ def test_png_sequence_with_cycles_when_gl_is_missing(setup, tmp_path):
     spec.write_text(text + '\n[outputs]\nvideo = "png"\nskeleton = false\n')
     env = dict(setup["env"], **{compat_render.GL_ENV: "0"})
     out = tmp_path / "out"
-    proc = subprocess.run(
-        [sys.executable, "-m", "kinetic_gan_addon.batch", "render", str(spec), "--out", str(out)],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        env=env,
-        timeout=300,
-    )
+    proc = _batch(env, "render", spec, "--out", out)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "OpenGL is not available" in proc.stderr and "CYCLES" in proc.stderr
     clip = out / "clips" / "S001P001R001A002"
@@ -416,15 +386,7 @@ def test_blender_entry_script_dry_run(setup):
 
 
 def test_bench_command(setup):
-    proc = subprocess.run(
-        [sys.executable, "-m", "kinetic_gan_addon.batch", "bench", "--spec", str(setup["spec"])]
-        + ["--clips", "1"],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        env=setup["env"],
-        timeout=300,
-    )
+    proc = _batch(setup["env"], "bench", "--spec", setup["spec"], "--clips", "1")
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert result["clips"] == 1 and result["frames"] == 16
