@@ -76,7 +76,7 @@ def plausibility_warnings(
     pelvis; frames are numbered from ``first_frame`` (the scene frame of the first key)."""
     out = []
     for i, r in enumerate(quality.reach(joints)):
-        if r.metres > quality.MAX_REACH_M:
+        if r.implausible:
             out.append(
                 f"Seed {seeds[i]} looks broken: a joint gets {r.metres:.1f} m from the pelvis at "
                 f"frame {first_frame + r.frame} (people reach about 1.1 m). Try another seed"

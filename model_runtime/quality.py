@@ -24,6 +24,11 @@ class Reach:
     frame: int  # where it happens
     joint: int
 
+    @property
+    def implausible(self) -> bool:
+        """Farther than :data:`MAX_REACH_M` from the pelvis."""
+        return self.metres > MAX_REACH_M
+
 
 def reach(joints: np.ndarray) -> list[Reach]:
     """Per clip of ``(N, T, V, 3)`` (or one ``(T, V, 3)``) the farthest joint from the pelvis."""

@@ -222,9 +222,8 @@ class TorchGenerator:
             noise = [torch.randn(n, 1, t, v, device=self.device) for t, v in self.noise_shapes()]
         if len(noise) != len(self.blocks):
             raise ValueError(f"noise: expected {len(self.blocks)} arrays, got {len(noise)}")
-        noise = [torch.as_tensor(np.asarray(nz, np.float32)) if not isinstance(nz, torch.Tensor) else nz
-                 for nz in noise]  # fmt: skip
-        noise = [nz.to(self.device) for nz in noise]
+        noise = [(nz if isinstance(nz, torch.Tensor) else torch.as_tensor(np.asarray(nz, np.float32)))
+                 .to(self.device) for nz in noise]  # fmt: skip
         for i, (block, nz) in enumerate(zip(self.blocks, noise)):
             want = (n, 1, block.spec.t_out, block.spec.num_joints)
             if tuple(nz.shape) != want:

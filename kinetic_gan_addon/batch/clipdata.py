@@ -131,7 +131,7 @@ def write_clip_data(
         "max_reach_m": round(reach.metres, 4),  # farthest joint from the pelvis (SpineBase)
         "frame": reach.frame,
         "joint": reach.joint,
-        "implausible": bool(reach.metres > quality.MAX_REACH_M),
+        "implausible": reach.implausible,
         "redraws": drawn.redraws if drawn is not None else 0,
         "motion_seed": drawn.motion_seed if drawn is not None else item.seed,
     }

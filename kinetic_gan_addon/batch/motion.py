@@ -100,7 +100,7 @@ def plausible_clip_joints(
         s = seed + k * REDRAW_STRIDE
         joints = clip_joints(g, info, class_id, s, psi, frames, fps)
         (r,) = quality.reach(joints)
-        if r.metres <= quality.MAX_REACH_M:
+        if not r.implausible:
             return Drawn(joints, s, k)
         if best is None or r.metres < best[0]:
             best = (r.metres, Drawn(joints, s, k))
