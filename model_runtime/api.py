@@ -14,7 +14,7 @@ import numpy as np
 
 from .checkpoint import Checkpoint, CheckpointError, load_checkpoint, torch_available
 from .numpy_backend import NumpyGenerator
-from .sampling import draw_inputs
+from .sampling import as_w_mean, draw_inputs
 
 DEFAULT_MODEL = "cmu_default.safetensors"
 BACKENDS = ("auto", "numpy", "torch")
@@ -55,7 +55,7 @@ class LoadedGenerator:
         else:
             self._impl = NumpyGenerator(checkpoint.config, checkpoint.params, checkpoint.w_mean)
         if self._impl.w_mean is None:  # computed once per loaded model, never per call
-            self._impl.compute_w_mean(W_MEAN_DRAWS, seed=W_MEAN_SEED)
+            self._impl.compute_class_w_mean(W_MEAN_DRAWS, seed=W_MEAN_SEED)
         self._rng = np.random.default_rng()
 
     def __repr__(self) -> str:
@@ -85,17 +85,14 @@ class LoadedGenerator:
 
     @property
     def w_mean(self) -> np.ndarray:
-        """Truncation centre ``(1, D)`` float32 (stored in the file, or computed once at load)."""
+        """Truncation centres float32: ``(K, D)``, one per class (stored in the file, or computed
+        once at load), or one ``(1, D)`` centre for all classes (the authors' form)."""
         return self._impl.w_mean
 
     @w_mean.setter
     def w_mean(self, value):
-        w = np.asarray(value, np.float32).reshape(1, -1)
-        if w.shape[1] != self.config.mapping_dim or not np.isfinite(w).all():
-            raise ValueError(
-                f"w_mean: expected {self.config.mapping_dim} finite values, got shape {np.shape(value)}"
-            )
-        self._impl.w_mean = w
+        c = self.config
+        self._impl.w_mean = as_w_mean(value, c.n_classes, c.mapping_dim)
 
     def noise_shapes(self) -> list[tuple[int, int]]:
         """``(T_l, V_l)`` of the seven per-block noise maps."""

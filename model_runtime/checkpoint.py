@@ -1,7 +1,8 @@
 """Generator checkpoints: our safetensors format, and the authors' ``.pth`` state_dicts.
 
 Our format (``.safetensors``): the generator ``state_dict`` under the authors' keys, plus a
-``w_mean`` tensor ``(1, D)``, and in the header ``__metadata__``: ``format`` =
+``w_mean`` tensor: ``(K, D)`` truncation centres, one per class (``(1, D)``, one centre for all
+classes as the authors compute it, is read as well), and in the header ``__metadata__``: ``format`` =
 ``kinetic-gan-blender/1`` and ``config`` = :meth:`GeneratorConfig.to_json`. Written and read with
 numpy only (see ``safetensors_io``).
 
@@ -25,6 +26,7 @@ from .architecture import generator_param_shapes
 from .config import GeneratorConfig
 from .pth_reader import read_pth_numpy
 from .safetensors_io import CheckpointError, read_safetensors, write_safetensors
+from .sampling import as_w_mean
 
 FORMAT = "kinetic-gan-blender/1"
 W_MEAN_KEY = "w_mean"
@@ -94,14 +96,12 @@ def _check_w_mean(w_mean, config: GeneratorConfig, source) -> np.ndarray | None:
     if w_mean is None:
         return None
     w = np.asarray(w_mean)
-    if w.size != config.mapping_dim or w.dtype.kind != "f":
-        raise CheckpointError(
-            f"{source}: w_mean: expected {config.mapping_dim} floats (1, D), found "
-            f"shape {tuple(w.shape)} {w.dtype}"
-        )
-    if not np.isfinite(w).all():
-        raise CheckpointError(f"{source}: w_mean: expected finite values, found NaN/inf")
-    return w.astype(np.float32).reshape(1, -1)
+    if w.dtype.kind != "f":
+        raise CheckpointError(f"{source}: w_mean: expected floats, found {w.dtype}")
+    try:
+        return as_w_mean(w, config.n_classes, config.mapping_dim, f"{source}: w_mean")
+    except ValueError as e:
+        raise CheckpointError(str(e)) from e
 
 
 def save_checkpoint(
@@ -238,5 +238,5 @@ def convert_checkpoint(
     config = GeneratorConfig.from_dict({**ck.config.to_dict(), **config_fields}, str(src))
     w_mean = ck.w_mean
     if w_mean is None:
-        w_mean = NumpyGenerator(config, ck.params).compute_w_mean(1000, seed=w_mean_seed)
+        w_mean = NumpyGenerator(config, ck.params).compute_class_w_mean(1000, seed=w_mean_seed)
     return save_checkpoint(dst, ck.params, config, w_mean)

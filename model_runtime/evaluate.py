@@ -116,7 +116,7 @@ def _generate_from_run(
 
         g, _, _ = generator_from_run(p, raw=raw)
         if psi != 1.0:
-            g.compute_w_mean(1000, seed=0)
+            g.compute_class_w_mean(1000, seed=0)
         kw = {"psi": psi}
     gen = torch.Generator().manual_seed(seed)
     outs = []

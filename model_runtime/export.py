@@ -3,8 +3,8 @@
 ``python -m model_runtime.export runs/cmu/last.pt models/cmu_default.safetensors``
 
 Reads a training checkpoint (``last.pt``) or a carry-forward weights file, takes the EMA copy of
-G when the run kept one (``--raw`` takes the raw G), computes ``w_mean`` once (1000 draws, seed 0,
-as the authors do) and writes the safetensors file with ``checkpoint.save_checkpoint``: config,
+G when the run kept one (``--raw`` takes the raw G), computes the truncation centres once (``w_mean``:
+per class, the mean mapping output over 1000 draws, seed 0; see ``sampling.class_w_mean``) and writes the safetensors file with ``checkpoint.save_checkpoint``: config,
 class names, normalisation and data set name embedded. The result loads with
 ``load_generator(path, backend="numpy")``.
 
@@ -50,7 +50,7 @@ def export_generator(
 ) -> Path:
     g, cfg, step = generator_from_run(src, raw=raw)
     with torch.no_grad():
-        w_mean = g.compute_w_mean(1000, seed=w_mean_seed).cpu().numpy()
+        w_mean = g.compute_class_w_mean(1000, seed=w_mean_seed).cpu().numpy()
     return save_checkpoint(dst, g.params_numpy(), cfg, w_mean)
 
 

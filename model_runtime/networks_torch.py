@@ -23,7 +23,7 @@ from torch import nn
 from .architecture import T_KERNEL, K, discriminator_blocks, generator_blocks
 from .config import GeneratorConfig
 from .graph import Graph
-from .sampling import w_mean_inputs
+from .sampling import as_w_mean, class_w_mean, w_mean_inputs
 
 LRELU = 0.2
 SMALL_PLANE = 20  # T * V up to which a 1x1 convolution runs as a matmul
@@ -247,14 +247,22 @@ class Generator(nn.Module):
             self, "synthesis", SynthesisNetwork(self.st_gcn_networks, self.edge_importance)
         )
 
-    def truncate(self, w: torch.Tensor, psi: float, w_mean=None) -> torch.Tensor:
-        """``w_mean + psi * (w - w_mean)`` on ``w (N, D)``."""
+    def truncate(self, w: torch.Tensor, psi: float, w_mean=None, labels=None) -> torch.Tensor:
+        """``c + psi * (w - c)`` on ``w (N, D)``; ``c`` is ``w_mean (1, D)`` or, for per-class
+        centres ``(K, D)``, the row of each sample's label."""
         if psi == 1.0:
             return w
         wm = w_mean if w_mean is not None else self.w_mean
         if wm is None:
             raise ValueError("truncation (psi != 1) needs w_mean: call compute_w_mean() first")
-        wm = _as_tensor(wm, w.dtype, w.device).reshape(1, -1)
+        wm = _as_tensor(wm, w.dtype, w.device).reshape(-1, w.shape[1])
+        if wm.shape[0] > 1:
+            if labels is None or wm.shape[0] != self.cfg.n_classes:
+                raise ValueError(
+                    f"w_mean: per-class centres need labels and {self.cfg.n_classes} rows, "
+                    f"got {wm.shape[0]}"
+                )
+            wm = wm[_as_tensor(labels, torch.long, w.device)]
         return wm + psi * (w - wm)
 
     def forward(self, z, labels, noise=None, psi: float = 1.0, w_mean=None, generator=None,
@@ -271,7 +279,7 @@ class Generator(nn.Module):
         p = next(self.parameters())
         z = _as_tensor(z, p.dtype, p.device)
         labels = _as_tensor(labels, torch.long, p.device)
-        w = self.truncate(self.mapping(z, labels), psi, w_mean)
+        w = self.truncate(self.mapping(z, labels), psi, w_mean, labels)
         return self.synthesis(w, noise, generator, return_blocks)
 
     @torch.no_grad()
@@ -285,6 +293,22 @@ class Generator(nn.Module):
         self.w_mean = w.mean(0, keepdim=True)
         return self.w_mean
 
+    @torch.no_grad()
+    def compute_class_w_mean(self, n: int = 1000, seed: int = 0) -> torch.Tensor:
+        """Per-class truncation centres ``(K, D)`` (``sampling.class_w_mean``), stored in
+        ``self.w_mean``."""
+        p = next(self.parameters())
+
+        def mapping(z, labels):
+            return self.mapping(
+                _as_tensor(z, p.dtype, p.device), _as_tensor(labels, torch.long, p.device)
+            )
+
+        c = self.cfg
+        wm = class_w_mean(mapping, c.n_classes, c.latent_dim, n, seed)
+        self.w_mean = torch.from_numpy(wm).to(p.device)
+        return self.w_mean
+
     def params_numpy(self) -> dict[str, np.ndarray]:
         """The state_dict as numpy arrays (authors' keys), e.g. for ``save_checkpoint``."""
         return {k: v.detach().cpu().numpy().copy() for k, v in self.state_dict().items()}
@@ -295,7 +319,7 @@ class Generator(nn.Module):
         g = cls(cfg)
         g.load_state_dict({k: _as_tensor(v) for k, v in params.items()}, strict=True)
         if w_mean is not None:
-            g.w_mean = _as_tensor(w_mean, torch.float32).reshape(1, -1)
+            g.w_mean = _as_tensor(as_w_mean(w_mean, cfg.n_classes, cfg.mapping_dim))
         return g.eval()
 
 

@@ -21,7 +21,7 @@ import numpy as np
 from .architecture import K, generator_blocks
 from .config import GeneratorConfig
 from .graph import Graph
-from .sampling import draw_inputs, w_mean_inputs
+from .sampling import as_w_mean, class_w_mean, draw_inputs, truncation_centre, w_mean_inputs
 
 BN_EPS = 1e-5
 LRELU = 0.2
@@ -192,7 +192,7 @@ class NumpyGenerator:
             for j in range(config.mlp_dim)
         ]
         self.blocks = [_Block(s, params, graph) for s in self.specs]
-        self.w_mean = None if w_mean is None else np.asarray(w_mean, F32).reshape(1, -1)
+        self.w_mean = None if w_mean is None else self._w_mean(w_mean)
         self.chunk = 32  # samples per pass through the blocks
 
     def noise_shapes(self) -> list[tuple[int, int]]:
@@ -219,12 +219,27 @@ class NumpyGenerator:
         self.w_mean = self.mlp_forward(z).mean(axis=0, keepdims=True, dtype=np.float64).astype(F32)
         return self.w_mean
 
-    def truncate(self, w: np.ndarray, psi: float, w_mean=None) -> np.ndarray:
+    def compute_class_w_mean(self, n: int = 1000, seed: int = 0) -> np.ndarray:
+        """Per-class truncation centres ``(K, D)`` (``sampling.class_w_mean``); stored in
+        ``w_mean``."""
+        c = self.config
+        self.w_mean = class_w_mean(self.mapping, c.n_classes, c.latent_dim, n, seed)
+        return self.w_mean
+
+    def _w_mean(self, value) -> np.ndarray:
+        return as_w_mean(value, self.config.n_classes, self.config.mapping_dim)
+
+    def truncate(self, w: np.ndarray, psi: float, w_mean=None, labels=None) -> np.ndarray:
+        """``c + psi * (w - c)`` with ``c`` the one centre ``(1, D)`` or, for per-class
+        centres ``(K, D)``, the row of each sample's label."""
         if psi == 1.0:
             return w
-        wm = self.w_mean if w_mean is None else np.asarray(w_mean, F32).reshape(1, -1)
+        wm = self.w_mean if w_mean is None else self._w_mean(w_mean)
         if wm is None:
             raise ValueError("truncation (psi != 1) needs w_mean: call compute_w_mean() first")
+        if wm.shape[0] > 1 and labels is None:
+            raise ValueError("truncation towards per-class centres needs the labels")
+        wm = truncation_centre(wm, labels, self.config.n_classes)
         return (wm + F32(psi) * (w - wm)).astype(F32)
 
     def synthesis(self, w: np.ndarray, noise=None, return_blocks: bool = False):
@@ -256,7 +271,7 @@ class NumpyGenerator:
         Large batches run through the blocks in chunks of ``chunk`` samples (samples are
         independent; smaller working sets stay in cache).
         """
-        w = self.truncate(self.mapping(z, labels), psi, w_mean)
+        w = self.truncate(self.mapping(z, labels), psi, w_mean, labels)
         n = w.shape[0]
         if return_blocks or n <= self.chunk:
             return self.synthesis(w, noise, return_blocks)

@@ -56,3 +56,49 @@ def w_mean_inputs(n: int, dim: int, seed: int | None = 0) -> np.ndarray:
     label-embedding slot included, and goes straight into the mapping MLP.
     """
     return np.random.RandomState(seed).normal(0.0, 1.0, (n, dim)).astype(np.float32)
+
+
+def class_w_mean(mapping, n_classes: int, latent_dim: int, n: int = 1000, seed: int = 0):
+    """Truncation centres per class ``(K, D)`` float32: for each class k the mean of
+    ``mapping(z, k)`` over the same ``n`` standard-normal z (``RandomState(seed)``).
+
+    The authors truncate towards one mean over Gaussian mapping inputs (``w_mean_inputs``), whose
+    label slot is noise too: that centre belongs to no class, so a small psi blends classes.
+    Centring on the class's own mean keeps the action while psi trades variety for typicality.
+    ``mapping(z (n, latent), labels (n,)) -> (n, D)`` may return numpy or a CPU/GPU tensor.
+    """
+    z = np.random.RandomState(seed).normal(0.0, 1.0, (n, latent_dim)).astype(np.float32)
+    rows = []
+    for k in range(n_classes):
+        w = mapping(z, np.full(n, k, dtype=np.int64))
+        w = w.detach().cpu().numpy() if hasattr(w, "detach") else np.asarray(w)
+        rows.append(w.astype(np.float64).mean(axis=0))
+    return np.stack(rows).astype(np.float32)
+
+
+def truncation_centre(w_mean: np.ndarray, labels, n_classes: int) -> np.ndarray:
+    """The centre each sample is truncated towards: ``w_mean (1, D)`` (one centre, the authors'
+    form) as is, or row ``labels[i]`` of per-class centres ``(K, D)``."""
+    w_mean = np.asarray(w_mean, np.float32)
+    if w_mean.shape[0] == 1:
+        return w_mean
+    if w_mean.shape[0] != n_classes:
+        raise ValueError(f"w_mean: expected 1 or {n_classes} rows, got {w_mean.shape[0]}")
+    return w_mean[np.asarray(labels, np.int64)]
+
+
+def as_w_mean(value, n_classes: int, dim: int, source: str = "w_mean") -> np.ndarray:
+    """Check a truncation centre: ``dim`` floats (one centre) or ``(n_classes, dim)``."""
+    w = np.asarray(value)
+    if w.dtype.kind not in "fiu":
+        raise ValueError(f"{source}: expected floats, found {w.dtype}")
+    if w.size == dim:
+        w = w.reshape(1, dim)
+    elif w.shape != (n_classes, dim):
+        raise ValueError(
+            f"{source}: expected {dim} floats (1, D) or one row per class ({n_classes}, {dim}), "
+            f"found shape {tuple(w.shape)}"
+        )
+    if not np.isfinite(w).all():
+        raise ValueError(f"{source}: expected finite values, found NaN/inf")
+    return w.astype(np.float32)

@@ -16,6 +16,7 @@ import torch
 from .config import GeneratorConfig
 from .numpy_backend import LRELU, NumpyGenerator
 from .safetensors_io import CheckpointError
+from .sampling import as_w_mean, class_w_mean, truncation_centre
 
 
 def read_pth_torch(path) -> dict[str, np.ndarray]:
@@ -44,14 +45,15 @@ def read_pth_torch(path) -> dict[str, np.ndarray]:
 def export_generator(
     generator, path, w_mean=None, n_w_mean: int = 1000, seed: int = 0, metadata=None
 ) -> Path:
-    """Save a ``networks_torch.Generator`` in our format; ``w_mean`` is computed if not given."""
+    """Save a ``networks_torch.Generator`` in our format; when ``w_mean`` is not given, the
+    generator's own is used, else per-class centres are computed (``n_w_mean`` draws)."""
     from .checkpoint import save_checkpoint
 
     if w_mean is None:
         w_mean = (
             generator.w_mean
             if generator.w_mean is not None
-            else generator.compute_w_mean(n_w_mean, seed)
+            else generator.compute_class_w_mean(n_w_mean, seed)
         )
     w_mean = w_mean.detach().cpu().numpy() if isinstance(w_mean, torch.Tensor) else w_mean
     return save_checkpoint(path, generator.params_numpy(), generator.cfg, w_mean, metadata)
@@ -199,6 +201,17 @@ class TorchGenerator:
         return self.w_mean
 
     @torch.inference_mode()
+    def compute_class_w_mean(self, n: int = 1000, seed: int = 0) -> np.ndarray:
+        """Per-class truncation centres ``(K, D)`` (``sampling.class_w_mean``)."""
+        c = self.config
+        self.w_mean = class_w_mean(self._mapping, c.n_classes, c.latent_dim, n, seed)
+        return self.w_mean
+
+    @property
+    def _w_shape(self) -> tuple[int, int]:
+        return self.config.n_classes, self.config.mapping_dim
+
+    @torch.inference_mode()
     def mapping(self, z, labels) -> np.ndarray:
         return self._mapping(z, labels).cpu().numpy()
 
@@ -212,10 +225,11 @@ class TorchGenerator:
         """Generate ``(N, C, T, V)`` float32 numpy (see ``networks_torch.Generator.forward``)."""
         w = self._mapping(z, labels)
         if psi != 1.0:
-            wm = self.w_mean if w_mean is None else w_mean
+            wm = self.w_mean if w_mean is None else as_w_mean(w_mean, *self._w_shape)
             if wm is None:
                 raise ValueError("truncation (psi != 1) needs w_mean: call compute_w_mean() first")
-            wm = torch.from_numpy(np.asarray(wm, np.float32).reshape(1, -1)).to(self.device)
+            wm = truncation_centre(wm, labels, self.config.n_classes)
+            wm = torch.from_numpy(np.ascontiguousarray(wm)).to(self.device)
             w = wm + psi * (w - wm)
         n = w.shape[0]
         if noise is None:

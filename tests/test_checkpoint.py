@@ -356,7 +356,8 @@ def test_convert_authors_file(tmp_path, pth, params):
         and ck.config.dataset == "ntu60 (authors)"
     )
     assert ck.config.class_names[0] == "drink water"
-    want = NumpyGenerator(ck.config, params).compute_w_mean(1000, seed=0)
+    want = NumpyGenerator(ck.config, params).compute_class_w_mean(1000, seed=0)
+    assert ck.w_mean.shape == (60, 572)
     np.testing.assert_allclose(ck.w_mean, want, atol=1e-6)
     assert all(np.array_equal(ck.params[k], params[k]) for k in params)
 

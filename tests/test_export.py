@@ -47,7 +47,7 @@ def test_export_load_generate_round_trip_both_backends(tiny_run, tmp_path):
         ref = ema.eval()(torch.from_numpy(z), torch.tensor([0, 1, 1, 0]), noise=noise).numpy()
     assert np.abs(g_np.generate([0, 1, 1, 0], z=z, noise=noise) - ref).max() < 1e-5
     # truncation works from the stored w_mean; metres use the data set's normalisation
-    assert g_np.w_mean.shape == (1, 18)
+    assert g_np.w_mean.shape == (2, 18)  # one centre per class
     labels = [0, 1, 1, 0]
     assert np.abs(g_np.generate(labels, seeds=seeds, psi=1.0) - a).max() == 0.0
     assert np.abs(g_np.generate(labels, seeds=seeds, psi=0.5) - a).max() > 1e-6

@@ -10,6 +10,7 @@ from model_runtime.api import DEFAULT_MODEL, models_dir
 from model_runtime.checkpoint import save_checkpoint
 from model_runtime.config import GeneratorConfig
 from model_runtime.numpy_backend import NumpyGenerator
+from model_runtime.sampling import draw_inputs
 
 FIXTURE = "ntu60_mlp4_t64"
 BACKENDS = ["numpy", "torch"]
@@ -50,11 +51,39 @@ def test_authors_file_replays_the_fixture(pth, ref, backend):
 def test_w_mean_is_computed_once_at_load(pth):
     g = load_generator(pth, backend="numpy")
     first = g.w_mean
-    assert first.shape == (1, 572)
-    expected = NumpyGenerator(g.config, g.checkpoint.params).compute_w_mean(1000, seed=0)
-    np.testing.assert_allclose(first, expected, atol=1e-6)
+    assert first.shape == (60, 572)  # one truncation centre per class
+    z = np.random.RandomState(0).normal(0.0, 1.0, (1000, 512)).astype(np.float32)
+    impl = NumpyGenerator(g.config, g.checkpoint.params)
+    for k in (0, 17, 59):  # each row is the mean mapping output of its own class
+        want = impl.mapping(z, np.full(1000, k)).astype(np.float64).mean(0)
+        np.testing.assert_allclose(first[k], want, rtol=1e-5, atol=1e-5)
     g.generate([0], seeds=[1], psi=0.5)
     assert g.w_mean is first  # generate never replaces it
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_truncation_keeps_each_sample_on_its_own_class(pth, backend):
+    g = load_generator(pth, backend=_backend(backend))
+    labels = [3, 3, 40, 40]
+    noise = [np.zeros((4, 1, t, v), np.float32) for t, v in g.noise_shapes()]
+    # psi = 0 puts every sample on its class centre: same class -> same clip, classes differ
+    out = g.generate(labels, seeds=[1, 2, 3, 4], psi=0.0, noise=noise)
+    assert np.abs(out[0] - out[1]).max() < 1e-6 and np.abs(out[2] - out[3]).max() < 1e-6
+    assert np.abs(out[0] - out[2]).max() > 1e-3
+    # the authors' single centre belongs to no class: psi = 0 gives one clip for all labels
+    per_class = g.w_mean
+    g.w_mean = NumpyGenerator(g.config, g.checkpoint.params).compute_w_mean(1000, seed=0)
+    one = g.generate(labels, seeds=[1, 2, 3, 4], psi=0.0, noise=noise)
+    assert np.abs(one[0] - one[2]).max() < 1e-6
+    # both backends apply per-class centres alike
+    g.w_mean = per_class
+    ref = NumpyGenerator(g.config, g.checkpoint.params, per_class)
+    z, nz = draw_inputs(4, 512, ref.noise_shapes(), seeds=[5, 6, 7, 8])
+    np.testing.assert_allclose(
+        g.generate(labels, z=z, noise=nz, psi=0.7), ref.forward(z, labels, nz, psi=0.7), atol=5e-5
+    )
+    with pytest.raises(ValueError, match=r"w_mean: expected 572 floats \(1, D\) or one row per"):
+        g.w_mean = np.zeros((5, 572), np.float32)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -113,7 +142,6 @@ def test_our_file_round_trip_matches_direct_forward(tmp_path, ref, backend):
     assert g.config.dataset == "unit" and g.config.t_size == 128
     out = g.generate([3, 4], seeds=[1, 2], psi=0.8)
     direct = NumpyGenerator(cfg, params, wm)
-    from model_runtime.sampling import draw_inputs
 
     z, noise = draw_inputs(2, 512, direct.noise_shapes(), seeds=[1, 2])
     np.testing.assert_allclose(out, direct.forward(z, [3, 4], noise, psi=0.8), atol=1e-5)

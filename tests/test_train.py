@@ -208,3 +208,39 @@ def test_carry_forward_file_restarts_training_from_the_same_weights(tmp_path):
         assert torch.equal(a, b)
     again.run(steps=2, progress=False)
     assert again.step == 2
+    # the EMA goes on from the file's average, not from a copy of the raw G
+    with_ema = Trainer(
+        opts(tmp_path, out=str(tmp_path / "ema"), init_from=str(cf), ema=0.5), log=lambda *_: None
+    )
+    for a, b in zip(tr.G_ema.state_dict().values(), with_ema.G_ema.state_dict().values()):
+        assert torch.equal(a, b)
+
+
+def test_init_from_g_only_gives_a_wider_critic_a_fresh_start(tmp_path):
+    from model_runtime.export import write_carry_forward
+
+    tr = Trainer(opts(tmp_path), log=lambda *_: None)
+    tr.run(steps=2, progress=False)
+    cf = write_carry_forward(Path(tr.opts.out) / "last.pt", tmp_path / "carry.pt")
+    wide = dict(out=str(tmp_path / "wide"), init_from=str(cf), d_widths=(8, 8, 16, 16, 32, 32))
+    with pytest.raises(ValueError, match=r"carry\.pt: its D does not fit.*--init-parts g"):
+        Trainer(opts(tmp_path, **wide), log=lambda *_: None)
+    again = Trainer(opts(tmp_path, init_parts="g", **wide), log=lambda *_: None)
+    for a, b in zip(tr.G.state_dict().values(), again.G.state_dict().values()):
+        assert torch.equal(a, b)
+    assert sum(p.numel() for p in again.D.parameters()) > sum(p.numel() for p in tr.D.parameters())
+    with pytest.raises(ValueError, match="init_parts"):
+        opts(tmp_path, init_parts="d")
+
+
+def test_d_warmup_trains_only_the_critic_first(tmp_path):
+    tr = Trainer(opts(tmp_path, d_warmup=4), log=lambda *_: None)  # n_critic 2
+    g0 = [p.clone() for p in tr.G.parameters()]
+    d0 = [p.clone() for p in tr.D.parameters()]
+    for _ in range(4):
+        assert "g_loss" not in tr.train_step()
+    assert tr.g_steps == 0 and all(torch.equal(a, b) for a, b in zip(g0, tr.G.parameters()))
+    assert any(not torch.equal(a, b) for a, b in zip(d0, tr.D.parameters()))
+    tr.train_step()
+    assert "g_loss" in tr.train_step() and tr.g_steps == 1
+    assert any(not torch.equal(a, b) for a, b in zip(g0, tr.G.parameters()))

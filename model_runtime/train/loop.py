@@ -136,15 +136,13 @@ class Trainer:
         if self.device.type == "cuda":
             torch.cuda.manual_seed_all(opts.seed)
         self.G, self.D, self.model_config_json = build_models(opts, self.data)
-        if opts.init_from:
-            cf = load_carry_forward(opts.init_from)
-            self.G.load_state_dict(cf["G"])
-            self.D.load_state_dict(cf["D"])
-            log(f"initialised G and D from {opts.init_from} (trained {cf['step']} steps there)")
+        cf = self._init_from(opts) if opts.init_from else None
         self.G.to(self.device).train()
         self.D.to(self.device).train()
         self.G_ema = copy.deepcopy(self.G).eval() if opts.ema > 0 else None
         if self.G_ema is not None:
+            if cf is not None and "G_ema" in cf:  # the average goes on from where it was
+                self.G_ema.load_state_dict(cf["G_ema"])
             self.G_ema.requires_grad_(False)
         betas = (opts.beta1, opts.beta2)
         self.optG = torch.optim.Adam(self.G.parameters(), lr=opts.lr, betas=betas, eps=opts.eps)
@@ -166,6 +164,22 @@ class Trainer:
             self._resume(self.out / "last.pt")
 
     # -- state --------------------------------------------------------------------------------
+
+    def _init_from(self, opts: TrainOptions) -> dict:
+        """Load G (and D unless ``init_parts == "g"``) from a carry-forward file."""
+        cf = load_carry_forward(opts.init_from)
+        parts = [("G", self.G)] + ([("D", self.D)] if "d" in opts.init_parts else [])
+        for key, net in parts:
+            try:
+                net.load_state_dict(cf[key])
+            except RuntimeError as e:
+                hint = " (a critic of another size: --init-parts g)" if key == "D" else ""
+                raise ValueError(f"{opts.init_from}: its {key} does not fit{hint}: {e}") from e
+        if "d" not in opts.init_parts:
+            cf.pop("D", None)
+        what = " and ".join(k for k, _ in parts)
+        self.log(f"initialised {what} from {opts.init_from} (trained {cf['step']} steps there)")
+        return cf
 
     def elapsed(self) -> float:
         return self._elapsed_before + (time.time() - self._t_start)
@@ -248,7 +262,7 @@ class Trainer:
     def train_step(self) -> dict[str, float]:
         rec = self.d_step()
         self.step += 1
-        if self.step % self.opts.n_critic == 0:
+        if self.step % self.opts.n_critic == 0 and self.step > self.opts.d_warmup:
             rec.update(self.g_step())
         return rec
 

@@ -36,6 +36,8 @@ class TrainOptions:
     log_every: int = 25  # jsonl line every this many D steps
     time_limit: float = 0.0  # stop (with a checkpoint) after this many seconds of this process
     init_from: str = ""  # start from G/D weights of a carry-forward file (fresh optimisers)
+    init_parts: str = "gd"  # what --init-from loads: "gd" (G, EMA G and D) or "g" (D starts fresh)
+    d_warmup: int = 0  # the first this many D steps train D only (a fresh critic catches up)
 
     def __post_init__(self):
         self.widths = tuple(int(w) for w in self.widths)
@@ -44,6 +46,12 @@ class TrainOptions:
             raise ValueError(f"TrainOptions.arch: expected 'kinetic' or 'cgan', got {self.arch!r}")
         if self.n_critic < 1 or self.batch < 2 or self.steps < 0:
             raise ValueError("TrainOptions: n_critic >= 1, batch >= 2, steps >= 0 required")
+        if self.init_parts not in ("gd", "g"):
+            raise ValueError(
+                f"TrainOptions.init_parts: expected 'gd' or 'g', got {self.init_parts!r}"
+            )
+        if self.d_warmup < 0:
+            raise ValueError(f"TrainOptions.d_warmup: expected >= 0, got {self.d_warmup}")
 
     def to_json(self) -> str:
         d = asdict(self)
