@@ -67,7 +67,7 @@ def class_w_mean(mapping, n_classes: int, latent_dim: int, n: int = 1000, seed: 
     Centring on the class's own mean keeps the action while psi trades variety for typicality.
     ``mapping(z (n, latent), labels (n,)) -> (n, D)`` may return numpy or a CPU/GPU tensor.
     """
-    z = np.random.RandomState(seed).normal(0.0, 1.0, (n, latent_dim)).astype(np.float32)
+    z = w_mean_inputs(n, latent_dim, seed)  # the same draw, latent-sized rows
     rows = []
     for k in range(n_classes):
         w = mapping(z, np.full(n, k, dtype=np.int64))

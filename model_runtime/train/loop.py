@@ -175,8 +175,6 @@ class Trainer:
             except RuntimeError as e:
                 hint = " (a critic of another size: --init-parts g)" if key == "D" else ""
                 raise ValueError(f"{opts.init_from}: its {key} does not fit{hint}: {e}") from e
-        if "d" not in opts.init_parts:
-            cf.pop("D", None)
         what = " and ".join(k for k, _ in parts)
         self.log(f"initialised {what} from {opts.init_from} (trained {cf['step']} steps there)")
         return cf
