@@ -237,8 +237,6 @@ class NumpyGenerator:
         wm = self.w_mean if w_mean is None else self._w_mean(w_mean)
         if wm is None:
             raise ValueError("truncation (psi != 1) needs w_mean: call compute_w_mean() first")
-        if wm.shape[0] > 1 and labels is None:
-            raise ValueError("truncation towards per-class centres needs the labels")
         wm = truncation_centre(wm, labels, self.config.n_classes)
         return (wm + F32(psi) * (w - wm)).astype(F32)
 

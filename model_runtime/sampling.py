@@ -82,6 +82,8 @@ def truncation_centre(w_mean: np.ndarray, labels, n_classes: int) -> np.ndarray:
     w_mean = np.asarray(w_mean, np.float32)
     if w_mean.shape[0] == 1:
         return w_mean
+    if labels is None:
+        raise ValueError("truncation towards per-class centres needs the labels")
     if w_mean.shape[0] != n_classes:
         raise ValueError(f"w_mean: expected 1 or {n_classes} rows, got {w_mean.shape[0]}")
     return w_mean[np.asarray(labels, np.int64)]

@@ -207,10 +207,6 @@ class TorchGenerator:
         self.w_mean = class_w_mean(self._mapping, c.n_classes, c.latent_dim, n, seed)
         return self.w_mean
 
-    @property
-    def _w_shape(self) -> tuple[int, int]:
-        return self.config.n_classes, self.config.mapping_dim
-
     @torch.inference_mode()
     def mapping(self, z, labels) -> np.ndarray:
         return self._mapping(z, labels).cpu().numpy()
@@ -225,7 +221,8 @@ class TorchGenerator:
         """Generate ``(N, C, T, V)`` float32 numpy (see ``networks_torch.Generator.forward``)."""
         w = self._mapping(z, labels)
         if psi != 1.0:
-            wm = self.w_mean if w_mean is None else as_w_mean(w_mean, *self._w_shape)
+            c = self.config
+            wm = self.w_mean if w_mean is None else as_w_mean(w_mean, c.n_classes, c.mapping_dim)
             if wm is None:
                 raise ValueError("truncation (psi != 1) needs w_mean: call compute_w_mean() first")
             wm = truncation_centre(wm, labels, self.config.n_classes)

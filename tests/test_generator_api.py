@@ -75,13 +75,16 @@ def test_truncation_keeps_each_sample_on_its_own_class(pth, backend):
     g.w_mean = NumpyGenerator(g.config, g.checkpoint.params).compute_w_mean(1000, seed=0)
     one = g.generate(labels, seeds=[1, 2, 3, 4], psi=0.0, noise=noise)
     assert np.abs(one[0] - one[2]).max() < 1e-6
-    # both backends apply per-class centres alike
+    # both backends compute the same centres and apply them alike
+    ref = NumpyGenerator(g.config, g.checkpoint.params)
+    np.testing.assert_allclose(per_class, ref.compute_class_w_mean(), rtol=1e-5, atol=1e-5)
     g.w_mean = per_class
-    ref = NumpyGenerator(g.config, g.checkpoint.params, per_class)
     z, nz = draw_inputs(4, 512, ref.noise_shapes(), seeds=[5, 6, 7, 8])
     np.testing.assert_allclose(
         g.generate(labels, z=z, noise=nz, psi=0.7), ref.forward(z, labels, nz, psi=0.7), atol=5e-5
     )
+    with pytest.raises(ValueError, match="per-class centres needs the labels"):
+        ref.truncate(ref.mapping(z, labels), 0.7)
     with pytest.raises(ValueError, match=r"w_mean: expected 572 floats \(1, D\) or one row per"):
         g.w_mean = np.zeros((5, 572), np.float32)
 
