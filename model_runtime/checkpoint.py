@@ -2,8 +2,8 @@
 
 Our format (``.safetensors``): the generator ``state_dict`` under the authors' keys, plus a
 ``w_mean`` tensor: ``(K, D)`` truncation centres, one per class (``(1, D)``, one centre for all
-classes as the authors compute it, is read as well), and in the header ``__metadata__``: ``format`` =
-``kinetic-gan-blender/1`` and ``config`` = :meth:`GeneratorConfig.to_json`. Written and read with
+classes as the authors compute it, is read as well), and in the header ``__metadata__``:
+``format`` = ``kinetic-gan-blender/1`` and ``config`` = :meth:`GeneratorConfig.to_json`. Written and read with
 numpy only (see ``safetensors_io``).
 
 The authors' files are plain state_dicts; the architecture is inferred from the tensor shapes,

@@ -3,9 +3,10 @@
 ``python -m model_runtime.export runs/cmu/last.pt models/cmu_default.safetensors``
 
 Reads a training checkpoint (``last.pt``) or a carry-forward weights file, takes the EMA copy of
-G when the run kept one (``--raw`` takes the raw G), computes the truncation centres once (``w_mean``:
-per class, the mean mapping output over 1000 draws, seed 0; see ``sampling.class_w_mean``) and writes the safetensors file with ``checkpoint.save_checkpoint``: config,
-class names, normalisation and data set name embedded. The result loads with
+G when the run kept one (``--raw`` takes the raw G), computes the truncation centres once
+(``w_mean``: per class, the mean mapping output over 1000 draws, seed 0; see
+``sampling.class_w_mean``) and writes the safetensors file with ``checkpoint.save_checkpoint``:
+config, class names, normalisation and data set name embedded. The result loads with
 ``load_generator(path, backend="numpy")``.
 
 ``--carry-forward FILE`` also writes G and D weights without optimiser state (``.pt``, loads with
