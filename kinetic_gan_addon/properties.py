@@ -72,7 +72,7 @@ class KINETIC_GAN_PG_settings(bpy.types.PropertyGroup):
     seed: IntProperty(name="Seed", min=0, default=0, description="Random seed of the motion")
     psi: FloatProperty(
         name="Truncation ψ",
-        default=0.7,
+        default=0.6,
         min=0.0,
         soft_max=1.0,
         max=2.0,
