@@ -154,6 +154,7 @@ class Trainer:
         counts = np.bincount(self.data["y"], minlength=len(self.data["class_names"]))
         w = (1.0 / counts[self.data["y"]]) if opts.balance else np.ones(len(self.data["y"]))
         self.weights = torch.from_numpy(w / w.sum()).to(self.device)
+        self.bone_term = self._bone_term() if opts.bone_weight > 0 else None
         self.step = 0
         self.g_steps = 0
         self._elapsed_before = 0.0
@@ -162,6 +163,14 @@ class Trainer:
         self.latent = opts.latent_dim
         if resume and (self.out / "last.pt").exists():
             self._resume(self.out / "last.pt")
+
+    def _bone_term(self):
+        from ..skeletons import get_skeleton
+        from .bones import BoneLengthTerm
+
+        sk = get_skeleton("ntu25" if self.x.shape[3] == 25 else "h36m16")
+        d = self.data
+        return BoneLengthTerm(self.x, sk.parents, d["norm_min"], d["norm_max"], sk.joint_names)
 
     # -- state --------------------------------------------------------------------------------
 
@@ -238,7 +247,13 @@ class Trainer:
         z = torch.randn(y.shape[0], self.latent, device=self.device)
         self.D.requires_grad_(False)
         try:
-            loss = -self.critic(self.G(z, y), y).mean()
+            fake = self.G(z, y)
+            loss = -self.critic(fake, y).mean()
+            rec = {"g_loss": loss.item()}
+            if self.bone_term is not None:
+                bone = self.bone_term(fake)
+                rec["bone"] = bone.item()
+                loss = loss + self.opts.bone_weight * bone
             self.optG.zero_grad(set_to_none=True)
             loss.backward()
             self.optG.step()
@@ -247,7 +262,7 @@ class Trainer:
         if self.G_ema is not None:
             self._update_ema()
         self.g_steps += 1
-        return {"g_loss": loss.item()}
+        return rec
 
     @torch.no_grad()
     def _update_ema(self) -> None:
@@ -365,7 +380,7 @@ class _Progress:
         eta = (self.total - step) / rate if rate > 0 else math.inf
         bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
         losses = " ".join(
-            f"{k} {rec[k]:+.3f}" for k in ("d_loss", "g_loss", "wdist", "gp") if k in rec
+            f"{k} {rec[k]:+.3f}" for k in ("d_loss", "g_loss", "wdist", "gp", "bone") if k in rec
         )
         msg = f"[{bar}] {step}/{self.total} {rate:.2f} it/s eta {eta / 60:.1f} min {losses}"
         if self.tty:

@@ -38,6 +38,7 @@ class TrainOptions:
     init_from: str = ""  # start from G/D weights of a carry-forward file (fresh optimisers)
     init_parts: str = "gd"  # what --init-from loads: "gd" (G, EMA G and D) or "g" (D starts fresh)
     d_warmup: int = 0  # the first this many D steps train D only (a fresh critic catches up)
+    bone_weight: float = 0.0  # weight of the bone-length term in L_G (0 = the paper's loss)
 
     def __post_init__(self):
         self.widths = tuple(int(w) for w in self.widths)
@@ -52,6 +53,8 @@ class TrainOptions:
             )
         if self.d_warmup < 0:
             raise ValueError(f"TrainOptions.d_warmup: expected >= 0, got {self.d_warmup}")
+        if self.bone_weight < 0:
+            raise ValueError(f"TrainOptions.bone_weight: expected >= 0, got {self.bone_weight}")
 
     def to_json(self) -> str:
         d = asdict(self)
