@@ -3,7 +3,9 @@
 Losses (Gulrajani et al. 2017, conditioned as in Kinetic-GAN):
 ``L_D = -E[D(x|y)] + E[D(G(z,y)|y)] + λ E[(|∇_x̂ D(x̂|y)|_2 - 1)^2]`` with per-sample
 interpolates ``x̂ = a x + (1 - a) G(z,y)``, ``a ~ U(0,1)``, and the gradient norm taken over the
-whole input ``(C, T, V)``; ``L_G = -E[D(G(z,y)|y)]`` every ``n_critic``-th D step.
+whole input ``(C, T, V)``; ``L_G = -E[D(G(z,y)|y)]`` every ``n_critic``-th D step. With
+``bone_weight > 0`` (not in the paper) ``L_G`` gains ``bone_weight * L_bone`` (:mod:`.bones`);
+the log's ``g_loss`` stays the adversarial part, ``bone`` is ``L_bone``.
 
 Speed (same maths as the authors' loop, less work):
 - the fake batch for a D step is generated under ``no_grad`` (the authors back-propagate the D
