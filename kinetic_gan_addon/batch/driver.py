@@ -51,9 +51,6 @@ class Stop:
     def __enter__(self):
         for sig in (signal.SIGINT, signal.SIGTERM):
             self._old[sig] = signal.signal(sig, self._handle)
-            # restart system calls the signal lands in (SA_RESTART): Blender's render and video
-            # encoder threads keep going through the clip in progress instead of seeing EINTR
-            signal.siginterrupt(sig, False)
         return self
 
     def __exit__(self, *exc):
