@@ -69,6 +69,11 @@ def load_dataset(path: str | Path, split: str = "train") -> dict:
     return {"x": x[sel], "y": y[sel], **meta, "name": Path(path).stem}
 
 
+def skeleton_name(n_joints: int) -> str:
+    """The joint layout of a data set with ``n_joints`` joints (NTU-25, else H3.6M-16)."""
+    return "ntu25" if n_joints == 25 else "h36m16"
+
+
 def build_models(opts: TrainOptions, data: dict) -> tuple[nn.Module, nn.Module, str]:
     """G, D and the JSON of the config that rebuilds them (GeneratorConfig or CGANConfig)."""
     n, c, t, v = data["x"].shape
@@ -90,7 +95,7 @@ def build_models(opts: TrainOptions, data: dict) -> tuple[nn.Module, nn.Module, 
         t_size=t,
         mlp_dim=opts.mlp_dim,
         channels=c,
-        skeleton="ntu25" if v == 25 else "h36m16",
+        skeleton=skeleton_name(v),
         widths=opts.widths,
         d_widths=opts.d_widths,
         class_names=data["class_names"],
@@ -170,7 +175,7 @@ class Trainer:
         from ..skeletons import get_skeleton
         from .bones import BoneLengthTerm
 
-        sk = get_skeleton("ntu25" if self.x.shape[3] == 25 else "h36m16")
+        sk = get_skeleton(skeleton_name(self.x.shape[3]))
         d = self.data
         return BoneLengthTerm(self.x, sk.parents, d["norm_min"], d["norm_max"], sk.joint_names)
 
