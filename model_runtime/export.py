@@ -65,12 +65,12 @@ def export_generator(
 
 
 def write_carry_forward(src: str | Path, dst: str | Path) -> Path:
-    """Strip a training checkpoint to its G / D (and EMA G) weights: the small file that is
+    """Strip a training checkpoint to its G / D (EMA G, critic projection) weights: the file that is
     committed so a later run can continue training (``--init-from``); no optimiser state."""
     from .train.state import CARRY_FORMAT, atomic_save, load_carry_forward
 
     st = load_carry_forward(src)
-    keep = ("step", "arch", "options_json", "model_config_json", "G", "D", "G_ema")
+    keep = ("step", "arch", "options_json", "model_config_json", "G", "D", "G_ema", "proj")
     obj = {"format": CARRY_FORMAT, **{k: st[k] for k in keep if k in st}}
     atomic_save(obj, Path(dst))
     return Path(dst)

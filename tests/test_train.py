@@ -244,3 +244,34 @@ def test_d_warmup_trains_only_the_critic_first(tmp_path):
     tr.train_step()
     assert "g_loss" in tr.train_step() and tr.g_steps == 1
     assert any(not torch.equal(a, b) for a, b in zip(g0, tr.G.parameters()))
+
+
+def test_projection_starts_as_the_loaded_critic_learns_and_resumes_exactly(tmp_path):
+    from model_runtime.export import write_carry_forward
+
+    tr = Trainer(opts(tmp_path), log=lambda *_: None)
+    tr.run(steps=2, progress=False)
+    cf = write_carry_forward(Path(tr.opts.out) / "last.pt", tmp_path / "carry.pt")
+    pro = dict(init_from=str(cf), projection=True, lr=1e-3)
+    a = Trainer(opts(tmp_path, out=str(tmp_path / "a"), **pro), log=lambda *_: None)
+    x, y = a.x[:6], a.y[:6]
+    with torch.no_grad():  # zero embedding: the same scores as the critic it was loaded from
+        assert torch.allclose(a.critic(x, y), tr.critic(x, y), atol=1e-6)
+    a.run(steps=8, progress=False)
+    assert float(a.proj.embed.weight.detach().abs().max()) > 0  # the critic's optimiser trains it
+    with torch.no_grad():  # and it is part of the score: another label, another score
+        assert not torch.allclose(a.critic(x, y), a.critic(x, 1 - y))
+    b = Trainer(opts(tmp_path, out=str(tmp_path / "b"), **pro), log=lambda *_: None)
+    b.run(steps=4, progress=False)
+    b = Trainer(opts(tmp_path, out=str(tmp_path / "b"), **pro), resume=True, log=lambda *_: None)
+    b.run(steps=8, progress=False)
+    assert_same_state(a, b)
+    assert torch.equal(a.proj.embed.weight, b.proj.embed.weight)
+    carry = write_carry_forward(tmp_path / "a" / "last.pt", tmp_path / "carry2.pt")
+    c = Trainer(opts(tmp_path, out=str(tmp_path / "c"), **{**pro, "init_from": str(carry)}),
+                log=lambda *_: None)  # fmt: skip
+    assert torch.equal(c.proj.embed.weight, a.proj.embed.weight)
+    with pytest.raises(ValueError, match="a run with --projection; resume it with --projection"):
+        Trainer(opts(tmp_path, out=str(tmp_path / "b")), resume=True, log=lambda *_: None)
+    with pytest.raises(ValueError, match="projection is for arch 'kinetic'"):
+        opts(tmp_path, arch="cgan", projection=True)

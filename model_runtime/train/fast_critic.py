@@ -42,13 +42,17 @@ class FastCritic:
             t_in = s.t_out
 
     def __call__(self, x: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+        return self.D.fcn(self.features(x, labels))
+
+    def features(self, x: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+        """The pooled last-block features ``(N, C_last)`` that D's linear head scores."""
         D = self.D
         n, _, t, v = x.shape
         c = D.label_emb(labels).view(n, -1, 1, 1).expand(n, D.cfg.n_classes, t, v)
         h = torch.cat((c, x), dim=1)
         for block, imp, stride in self.plan:
             h = _block(block, imp, stride, h)
-        return D.fcn(h.mean(dim=(2, 3)))
+        return h.mean(dim=(2, 3))
 
 
 def _block(block, imp: torch.Tensor, stride: int, x: torch.Tensor) -> torch.Tensor:

@@ -181,10 +181,17 @@ class Trainer:
             if cf is not None and "G_ema" in cf:  # the average goes on from where it was
                 self.G_ema.load_state_dict(cf["G_ema"])
             self.G_ema.requires_grad_(False)
+        self.proj = self._projection(cf) if opts.projection else None
         betas = (opts.beta1, opts.beta2)
         self.optG = torch.optim.Adam(self.G.parameters(), lr=opts.lr, betas=betas, eps=opts.eps)
-        self.optD = torch.optim.Adam(self.D.parameters(), lr=opts.lr, betas=betas, eps=opts.eps)
+        self.optD = torch.optim.Adam(
+            self.critic_parameters(), lr=opts.lr, betas=betas, eps=opts.eps
+        )
         self.critic = make_critic(self.D, opts.arch)
+        if self.proj is not None:
+            from .projection import ProjectedCritic
+
+            self.critic = ProjectedCritic(self.critic, self.proj)
         self.joint_rf = not _has_batchnorm(self.D)
         self.x = torch.from_numpy(self.data["x"]).to(self.device)
         self.y = torch.from_numpy(self.data["y"]).to(self.device)
@@ -200,6 +207,20 @@ class Trainer:
         self.latent = opts.latent_dim
         if resume and (self.out / "last.pt").exists():
             self._resume(self.out / "last.pt")
+
+    def _projection(self, cf: dict | None):
+        from .projection import Projection
+
+        proj = Projection(self.model_config.n_classes, self.D.fcn.in_features)
+        if cf is not None and "proj" in cf:
+            proj.load_state_dict(cf["proj"])
+        return proj.to(self.device).train()
+
+    def critic_parameters(self) -> list:
+        """What the critic's optimiser trains: D, and the projection term when there is one."""
+        return list(self.D.parameters()) + (
+            [] if self.proj is None else list(self.proj.parameters())
+        )
 
     def _bone_term(self):
         from ..skeletons import get_skeleton
@@ -240,6 +261,12 @@ class Trainer:
             raise ValueError(f"{path}: model configuration differs from the options given")
         self.G.load_state_dict(st["G"])
         self.D.load_state_dict(st["D"])
+        if self.proj is not None:
+            if "proj" not in st:
+                raise ValueError(f"{path}: a run without --projection; resume it without")
+            self.proj.load_state_dict(st["proj"])
+        elif "proj" in st:
+            raise ValueError(f"{path}: a run with --projection; resume it with --projection")
         if self.G_ema is not None:
             self.G_ema.load_state_dict(st.get("G_ema", st["G"]))
         self.optG.load_state_dict(st["optG"])
@@ -288,7 +315,9 @@ class Trainer:
     def g_step(self) -> dict[str, float]:
         _, y = self._batch()
         z = torch.randn(y.shape[0], self.latent, device=self.device)
-        self.D.requires_grad_(False)
+        frozen = [self.D] + ([] if self.proj is None else [self.proj])
+        for m in frozen:
+            m.requires_grad_(False)
         try:
             fake = self.G(z, y)
             loss = -self.critic(fake, y).mean()
@@ -301,7 +330,8 @@ class Trainer:
             loss.backward()
             self.optG.step()
         finally:
-            self.D.requires_grad_(True)
+            for m in frozen:
+                m.requires_grad_(True)
         if self.G_ema is not None:
             self._update_ema()
         self.g_steps += 1

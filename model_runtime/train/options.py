@@ -42,6 +42,7 @@ class TrainOptions:
     output: str = "joints"  # generator output: "joints" (the paper's) or "bones" (root + FK)
     smooth_taps: tuple[float, ...] = ()  # fixed temporal low-pass as G's last layer (odd count)
     root_velocity: bool = False  # "bones": the root slot holds per-frame steps, not positions
+    projection: bool = False  # the critic's score gains a class projection term (.projection)
 
     def __post_init__(self):
         self.widths = tuple(int(w) for w in self.widths)
@@ -51,6 +52,8 @@ class TrainOptions:
             raise ValueError(
                 f"TrainOptions.output: expected 'joints' or 'bones', got {self.output!r}"
             )
+        if self.projection and self.arch != "kinetic":
+            raise ValueError("TrainOptions.projection is for arch 'kinetic'")
         if self.output == "bones" and self.arch != "kinetic":
             raise ValueError("TrainOptions.output 'bones' is for arch 'kinetic'")
         if self.arch not in ("kinetic", "cgan"):
