@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -156,7 +157,16 @@ def load_preset(name_or_path) -> Preset:
         raise PresetError(
             f"no preset {s!r}: not a file and not one of {', '.join(builtin_presets())}"
         )
-    return parse_preset(path.read_text(encoding="utf-8"), str(path))
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")  # a UTF-8 byte-order mark is skipped
+    except UnicodeDecodeError as e:
+        line = raw[: e.start].count(b"\n") + 1
+        raise PresetError(
+            f"{path}:{line}: not UTF-8 text (byte 0x{raw[e.start]:02x} at offset {e.start}); "
+            "save the preset as UTF-8"
+        ) from None
+    return parse_preset(text, str(path))
 
 
 def _line_of(text: str, needle: str) -> int:
@@ -164,6 +174,18 @@ def _line_of(text: str, needle: str) -> int:
         if needle in line:
             return i
     return 0
+
+
+def _is_fraction(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _no_constant(where: str, text: str):
+    def refuse(name: str):  # NaN, Infinity, -Infinity: not JSON, and no bone fraction
+        line = _line_of(text, name)
+        raise PresetError(f"{where}:{line}: {name} is not a number a preset may hold")
+
+    return refuse
 
 
 def parse_preset(text: str, where: str = "<preset>") -> Preset:
@@ -178,10 +200,14 @@ def parse_preset(text: str, where: str = "<preset>") -> Preset:
             d[k] = v
         return d
 
+    if text.startswith("\ufeff"):
+        text = text[1:]
     try:
-        doc = json.loads(text, object_pairs_hook=pairs)
+        doc = json.loads(text, object_pairs_hook=pairs, parse_constant=_no_constant(where, text))
     except json.JSONDecodeError as e:
         raise PresetError(f"{where}:{e.lineno}: not valid JSON: {e.msg}") from None
+    except RecursionError:
+        raise PresetError(f"{where}: JSON nested too deeply to be a rig preset") from None
 
     def fail(msg, needle=None):
         line = _line_of(text, needle) if needle else 0
@@ -215,29 +241,46 @@ def parse_preset(text: str, where: str = "<preset>") -> Preset:
                 f"roles.{role}: must be a bone name or a non-empty list of bone names", f'"{role}"'
             )
         out_roles[role] = chain
+    for key, what in (("points", "NTU joint -> [bone, fraction]"), ("twist", "bone -> [role, fraction]"),
+                      ("hierarchy", "bone -> parent")):  # fmt: skip
+        if doc.get(key) is not None and not isinstance(doc[key], dict):
+            fail(
+                f"field {key!r} must be an object {what}, got {type(doc[key]).__name__}", f'"{key}"'
+            )
     points = {}
     for joint, spec in (doc.get("points") or {}).items():
         if joint not in NTU_JOINTS:
             fail(f"points: unknown NTU joint {joint!r}", f'"{joint}"')
         ok = isinstance(spec, list) and len(spec) == 2 and isinstance(spec[0], str)
-        if not ok or not isinstance(spec[1], int | float):
+        if not ok or not _is_fraction(spec[1]):
             fail(
-                f"points.{joint}: must be [bone, fraction] with fraction 0 = head, 1 = tail",
+                f"points.{joint}: must be [bone, fraction] with fraction 0 = head, 1 = tail "
+                "(a finite number)",
                 f'"{joint}"',
             )
         points[joint] = (spec[0], float(spec[1]))
     twist = {}
     for bone, spec in (doc.get("twist") or {}).items():
         ok = isinstance(spec, list) and len(spec) == 2 and spec[0] in out_roles
-        if not ok or not isinstance(spec[1], int | float):
-            fail(f"twist.{bone}: must be [role, fraction] with a role of this preset", f'"{bone}"')
+        if not ok or not _is_fraction(spec[1]):
+            fail(
+                f"twist.{bone}: must be [role, fraction] with a role of this preset and a "
+                "finite fraction",
+                f'"{bone}"',
+            )
         twist[bone] = (spec[0], float(spec[1]))
     root = doc.get("root")
     if root is not None and not isinstance(root, str):
         fail("field 'root' must be a bone name or null", '"root"')
     hierarchy = doc.get("hierarchy")
-    if hierarchy is not None and not isinstance(hierarchy, dict):
-        fail("field 'hierarchy' must be an object bone -> parent", '"hierarchy"')
+    bad = [
+        b for b, par in (hierarchy or {}).items() if par is not None and not isinstance(par, str)
+    ]
+    if bad:
+        fail(f"hierarchy.{bad[0]}: the parent must be a bone name or null", f'"{bad[0]}"')
+    for key in ("name", "label", "description"):
+        if doc.get(key) is not None and not isinstance(doc[key], str):
+            fail(f"field {key!r} must be a string", f'"{key}"')
     name = doc.get("name") or Path(where).stem
     return Preset(
         name=str(name),

@@ -352,6 +352,35 @@ def test_user_character_from_a_blend_file(setup, tmp_path):
     assert not out_bad.exists()
 
 
+def test_auto_mapping_a_prop_is_refused_before_anything_is_written(setup, tmp_path):
+    """``preset = "auto"`` on an armature that is no humanoid (one chain of bones): exit 2 with
+    a message naming the armature and the way out, and no output folder."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    obj = bpy.data.objects.new("Crane", bpy.data.armatures.new("Crane"))
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    parent = None
+    for i in range(4):  # a vertical chain: no legs, no arms
+        eb = obj.data.edit_bones.new(f"Bone.{i:03d}")
+        eb.head, eb.tail, eb.parent = (0, 0, 0.5 * i), (0, 0, 0.5 * i + 0.5), parent
+        parent = eb
+    bpy.ops.object.mode_set(mode="OBJECT")
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "crane.blend"), copy=True)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    spec = tmp_path / "crane.toml"
+    spec.write_text(
+        setup["spec"].read_text()
+        + '\n[character]\nblend = "crane.blend"\narmature = "Crane"\npreset = "auto"\n'
+    )
+    out = tmp_path / "out"
+    proc = _batch(setup["env"], "render", spec, "--out", out)
+    assert proc.returncode == 2, proc.stderr[-3000:]
+    assert "character.armature 'Crane'" in proc.stderr and "give character.preset" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not out.exists()
+
+
 def test_png_sequence_with_cycles_when_gl_is_missing(setup, tmp_path):
     """No OpenGL: Workbench falls back to Cycles with a warning; PNG frames instead of MP4."""
     text = setup["spec"].read_text().replace('classes = ["walk", "jump"]', 'classes = ["jump"]')

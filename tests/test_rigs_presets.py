@@ -226,3 +226,53 @@ def test_preset_built_in_code_is_checked_too():
     )
     with pytest.raises(rigs.PresetError, match="unknown roles: tail.*unknown NTU joints: Nose"):
         rigs.retarget(synthetic_motion(5)[0], rest, preset)
+
+
+def _preset_doc(**change) -> dict:
+    doc = {"format": "kinetic-gan-rig-preset", "version": 1, "name": "x",
+           "roles": {"head": ["Head"]}}  # fmt: skip
+    doc.update(change)
+    return doc
+
+
+@pytest.mark.parametrize(
+    "change,match",
+    [
+        ({"points": [["Head", "Head", 1.0]]}, r"field 'points' must be an object.*got list"),
+        ({"twist": ["Head_twist", "head", 0.5]}, r"field 'twist' must be an object.*got list"),
+        ({"hierarchy": ["Head"]}, r"field 'hierarchy' must be an object"),
+        ({"hierarchy": {"Head": 3}}, r"hierarchy\.Head: the parent must be a bone name"),
+        ({"points": {"Head": ["Head", True]}}, r"points\.Head: .*finite"),
+        ({"name": ["x"]}, "field 'name' must be a string"),
+    ],
+)
+def test_wrong_types_in_optional_fields_are_named(tmp_path, change, match):
+    with pytest.raises(rigs.PresetError, match=match):
+        rigs.load_preset(str(_write(tmp_path, json.dumps(_preset_doc(**change), indent=1))))
+
+
+@pytest.mark.parametrize("const", ["NaN", "Infinity", "-Infinity"])
+def test_non_finite_fractions_are_refused_with_their_line(tmp_path, const):
+    text = json.dumps(_preset_doc(points={"Head": ["Head", 0.5]}), indent=1).replace("0.5", const)
+    line = next(i for i, s in enumerate(text.splitlines(), 1) if const in s)
+    with pytest.raises(rigs.PresetError, match=rf"bad\.json:{line}: .*not a number"):
+        rigs.load_preset(str(_write(tmp_path, text)))
+
+
+def test_deeply_nested_json_is_a_preset_error(tmp_path):
+    p = _write(tmp_path, '{"roles": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    with pytest.raises(rigs.PresetError, match=r"bad\.json: .*nested too deeply"):
+        rigs.load_preset(str(p))
+
+
+def test_latin1_bytes_name_the_line_and_a_bom_is_accepted(tmp_path):
+    text = json.dumps(_preset_doc(description="r\u00e9sum\u00e9"), indent=1, ensure_ascii=False)
+    p = tmp_path / "latin.json"
+    p.write_bytes(text.encode("latin-1"))
+    line = next(i for i, s in enumerate(text.splitlines(), 1) if "description" in s)
+    with pytest.raises(rigs.PresetError, match=rf"latin\.json:{line}: not UTF-8 .*byte 0xe9"):
+        rigs.load_preset(str(p))
+    p.write_bytes(b"\xef\xbb\xbf" + text.encode("utf-8"))
+    pre = rigs.load_preset(str(p))
+    assert pre.roles == {"head": ["Head"]} and pre.description == "r\u00e9sum\u00e9"
+    assert rigs.parse_preset("\ufeff" + text).name == "x"

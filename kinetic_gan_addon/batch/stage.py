@@ -71,7 +71,13 @@ class Stage:
             self.character = self._append_character()
             self._rest = bridge.rig_rest(self.character)
             if spec.preset == "auto":
-                self.preset = rigs.auto_map(self._rest.names, self._rest.parents, self._rest)
+                try:
+                    self.preset = rigs.auto_map(self._rest.names, self._rest.parents, self._rest)
+                except rigs.RigError as exc:  # not a humanoid, or a broken hierarchy
+                    raise SpecError(
+                        f"{spec.path}: character.armature {spec.armature!r} in "
+                        f"{spec.resolved_path(spec.blend)}: {exc}; give character.preset"
+                    ) from exc
             else:
                 try:
                     self.preset = rigs.load_preset(self._preset_arg(spec.preset))
