@@ -28,6 +28,7 @@ import numpy as np
 
 from .metrics import EvalContext, calc_metrics, list_metrics
 from .metrics.mmd import bandwidths
+from .normalisation import to_metres, to_normalised
 
 DEFAULT_CLASSIFIER = Path(__file__).resolve().parent.parent / "models" / "cmu_eval_classifier.pt"
 
@@ -101,16 +102,8 @@ def generate_clips(model: str, labels: np.ndarray, psi: float = 1.0, backend: st
             raise ValueError(f"{model}: a bone-output model's clips need the data's norm_min/max")
         from .motion_head import to_joints
 
-        out = joints_to_normalised(to_joints(out, cfg), *norm)
+        out = to_normalised(to_joints(out, cfg), *norm)
     return out, how
-
-
-def joints_to_normalised(joints: np.ndarray, norm_min, norm_max) -> np.ndarray:
-    """``(N, T, V, 3)`` metres -> ``(N, 3, T, V)`` in a data set's normalised space."""
-    lo = np.asarray(norm_min, np.float64).reshape(-1)
-    hi = np.asarray(norm_max, np.float64).reshape(-1)
-    x = (np.asarray(joints, np.float64) - lo) / (hi - lo) * 2.0 - 1.0
-    return x.transpose(0, 3, 1, 2).astype(np.float32)
 
 
 def _is_train_file(p: Path) -> bool:
@@ -209,7 +202,6 @@ def comparison_sheet(data: dict, model: str, out: str | Path, per_class: int = 2
     """PNG: per class, ``per_class`` rows of [a real ``split`` window | a generated clip], each
     as ``frames`` stick figures (the data preview's view and colours: left limbs orange, right
     blue)."""
-    from .data.dataset import to_metres
     from .data.preview import BG, CELL_H, CELL_W, FLOOR, LABEL_H, TEXT, draw_figure
     from .data.windows import facing_angle, rotate_z
     from .pictures import draw_text, write_png
@@ -233,7 +225,7 @@ def comparison_sheet(data: dict, model: str, out: str | Path, per_class: int = 2
         draw_text(img, 3, top + 3, f"{name}: real {data['clip'][i]}", TEXT)
         draw_text(img, CELL_W * len(ts) + gap + 3, top + 3, f"{name}: generated", TEXT)
         for half, clip in enumerate((data["x"][i], gen[r])):
-            w = to_metres(clip, data["norm_min"], data["norm_max"]).transpose(1, 2, 0)  # (T, V, 3)
+            w = to_metres(clip, data["norm_min"], data["norm_max"])  # (T, V, 3)
             view = rotate_z(w, -facing_angle(w[0]) - np.pi / 2 + np.radians(30.0))
             x0 = half * (CELL_W * len(ts) + gap)
             for col, t in enumerate(ts):

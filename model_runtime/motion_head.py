@@ -123,10 +123,9 @@ def to_joints(raw: np.ndarray, config, plant: bool | None = None) -> np.ndarray:
 
             joints = plant_feet(joints, config.fps, get_skeleton(config.skeleton).joint_names)
         return joints
-    x = np.asarray(raw, np.float32)
-    lo = np.asarray(config.norm_min, np.float32).reshape(-1)
-    hi = np.asarray(config.norm_max, np.float32).reshape(-1)
-    return ((x.transpose(0, 2, 3, 1) + 1.0) * 0.5 * (hi - lo) + lo).astype(np.float32)
+    from .normalisation import to_metres
+
+    return to_metres(raw, config.norm_min, config.norm_max, np.float32)
 
 
 FOOT_JOINTS = (("AnkleLeft", "FootLeft"), ("AnkleRight", "FootRight"))

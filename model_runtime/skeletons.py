@@ -252,6 +252,15 @@ SKELETONS: dict[str, Skeleton] = {"ntu25": NTU25, "h36m16": H36M16}
 ALIASES = {"ntu": "ntu25", "ntu25": "ntu25", "h36m": "h36m16", "h36m16": "h36m16"}
 
 
+def skeleton_for_joints(n_joints: int) -> Skeleton:
+    """The layout with ``n_joints`` joints (25: NTU RGB+D, 16: the authors' H3.6M)."""
+    for sk in SKELETONS.values():
+        if sk.num_joints == n_joints:
+            return sk
+    counts = ", ".join(f"{s.num_joints} ({s.name})" for s in SKELETONS.values())
+    raise ValueError(f"no skeleton layout has {n_joints} joints (known: {counts})")
+
+
 def get_skeleton(name: str) -> Skeleton:
     """Look a skeleton up by name (``ntu25``, ``ntu``, ``h36m16`` or ``h36m``)."""
     key = ALIASES.get(str(name).lower())

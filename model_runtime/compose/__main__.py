@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from ..normalisation import to_metres
 from ..skeletons import get_skeleton
 from . import DEFAULT_OVERLAP, compose, frame_steps
 
@@ -70,10 +71,9 @@ def _real_figures(path: str, walk: str, feet: list[int]) -> dict:
     with np.load(path, allow_pickle=False) as z:
         x, y = z["x"], z["y"]
         names = [str(c) for c in z["class_names"]]
-        lo = np.asarray(z["norm_min"], np.float64).reshape(1, -1, 1, 1)
-        hi = np.asarray(z["norm_max"], np.float64).reshape(1, -1, 1, 1)
+        lo, hi = z["norm_min"], z["norm_max"]
         fps = float(np.asarray(z["fps"]).reshape(-1)[0])
-    j = ((x + 1.0) / 2.0 * (hi - lo) + lo).transpose(0, 2, 3, 1)  # (N, T, V, 3) metres
+    j = to_metres(x, lo, hi)  # (N, T, V, 3) metres
     steps = np.linalg.norm(np.diff(j, axis=1), axis=-1).max(axis=2)
     out = {"real_step_p999_m": float(np.percentile(steps, 99.9))}
     if walk in names:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..normalisation import to_metres
 from ..skeletons import get_skeleton
 from . import fid as _fid
 from . import kinematics as _kin
@@ -65,10 +66,7 @@ class EvalContext:
         key = f"joints/{which}"
         if key not in self.cache:
             x = self.ref if which == "ref" else self.clips
-            lo = np.asarray(self.norm_min, dtype=np.float64).reshape(1, -1, 1, 1)
-            hi = np.asarray(self.norm_max, dtype=np.float64).reshape(1, -1, 1, 1)
-            m = (x.astype(np.float64) + 1.0) / 2.0 * (hi - lo) + lo
-            self.cache[key] = m.transpose(0, 2, 3, 1)
+            self.cache[key] = to_metres(x, self.norm_min, self.norm_max)
         return self.cache[key]
 
 

@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..skeletons import skeleton_for_joints
 from .options import TrainOptions
 from .state import load_carry_forward, load_train_state, save_carry_forward, save_train_state
 
@@ -75,23 +76,16 @@ def to_bone_space(data: dict, root_velocity: bool = False) -> dict:
     """The data set in a bone-output model's space (``motion_head``): the canonical body (bone
     lengths, root mean and scale) measured on these windows, and ``x`` as root + unit bones."""
     from ..motion_head import canonical_body, joints_to_bones
-    from ..skeletons import get_skeleton
+    from ..normalisation import to_metres
 
     x = data["x"]
     if x.shape[1] != 3:
         raise ValueError(f"output 'bones' needs 3 coordinate channels, the data has {x.shape[1]}")
-    parents = get_skeleton(skeleton_name(x.shape[3])).parents
-    lo = np.asarray(data["norm_min"], np.float64).reshape(1, -1, 1, 1)
-    hi = np.asarray(data["norm_max"], np.float64).reshape(1, -1, 1, 1)
-    joints = ((x + 1.0) / 2.0 * (hi - lo) + lo).transpose(0, 2, 3, 1)  # (N, T, V, 3) metres
+    parents = skeleton_for_joints(x.shape[3]).parents
+    joints = to_metres(x, data["norm_min"], data["norm_max"])  # (N, T, V, 3) metres
     body = canonical_body(joints, parents, root_velocity)
     xb = joints_to_bones(joints, parents, body["root_mean"], body["root_scale"], root_velocity)
     return {**data, "x": xb, "body": body}
-
-
-def skeleton_name(n_joints: int) -> str:
-    """The joint layout of a data set with ``n_joints`` joints (NTU-25, else H3.6M-16)."""
-    return "ntu25" if n_joints == 25 else "h36m16"
 
 
 def build_models(opts: TrainOptions, data: dict) -> tuple[nn.Module, nn.Module, str]:
@@ -115,7 +109,7 @@ def build_models(opts: TrainOptions, data: dict) -> tuple[nn.Module, nn.Module, 
         t_size=t,
         mlp_dim=opts.mlp_dim,
         channels=c,
-        skeleton=skeleton_name(v),
+        skeleton=skeleton_for_joints(v).name,
         widths=opts.widths,
         d_widths=opts.d_widths,
         class_names=data["class_names"],
@@ -223,10 +217,9 @@ class Trainer:
         )
 
     def _bone_term(self):
-        from ..skeletons import get_skeleton
         from .bones import BoneLengthTerm
 
-        sk = get_skeleton(skeleton_name(self.x.shape[3]))
+        sk = skeleton_for_joints(self.x.shape[3])
         d = self.data
         return BoneLengthTerm(self.x, sk.parents, d["norm_min"], d["norm_max"], sk.joint_names)
 

@@ -13,8 +13,9 @@ import numpy as np
 import torch
 
 from ..motion_head import to_joints as motion_to_joints
+from ..normalisation import to_metres
 from ..pictures import draw_line, draw_text, format_tick, text_size, write_png
-from ..skeletons import get_skeleton
+from ..skeletons import skeleton_for_joints
 
 PALETTE = {
     "d_loss": (200, 40, 40),
@@ -151,13 +152,6 @@ def contact_sheet(
     return img
 
 
-def to_metres(x: np.ndarray, norm_min, norm_max) -> np.ndarray:
-    """(N, C, T, V) normalised -> (N, T, V, C) metres."""
-    lo = np.asarray(norm_min if norm_min is not None else -1.0, np.float64).reshape(1, -1, 1, 1)
-    hi = np.asarray(norm_max if norm_max is not None else 1.0, np.float64).reshape(1, -1, 1, 1)
-    return ((x + 1.0) / 2.0 * (hi - lo) + lo).transpose(0, 2, 3, 1)
-
-
 def write_run_pngs(trainer, per_class: int = 4) -> None:
     """loss.png and samples_<step>.png (+ samples_last.png) in the run folder. Uses its own RNG
     stream, so drawing pictures never changes the training run."""
@@ -180,7 +174,7 @@ def write_run_pngs(trainer, per_class: int = 4) -> None:
         j = motion_to_joints(x, cfg).astype(np.float64)
     else:
         j = to_metres(x, t.data["norm_min"], t.data["norm_max"])
-    parents = get_skeleton("ntu25" if j.shape[2] == 25 else "h36m16").parents
+    parents = skeleton_for_joints(j.shape[2]).parents
     img = contact_sheet(j, labels.cpu().numpy(), k, parents, names=list(t.data["class_names"]))
     write_png(out / f"samples_{t.step:07d}.png", img)
     write_png(out / "samples_last.png", img)
