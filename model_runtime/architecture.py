@@ -8,9 +8,12 @@ these specs, so the layout exists in exactly one place. Parameter names are the 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from .config import GeneratorConfig
 from .skeletons import get_skeleton
+
+if TYPE_CHECKING:  # config validates its size with these layouts: no import back at run time
+    from .config import GeneratorConfig
 
 K = 3  # adjacency partitions per graph level
 T_KERNEL = 3  # temporal kernel size

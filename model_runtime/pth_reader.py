@@ -153,17 +153,19 @@ def read_pth_numpy(path) -> dict[str, np.ndarray]:
         raise CheckpointError(
             f"{path}: not a readable torch state_dict ({type(exc).__name__}: {exc})"
         ) from exc
-    return _as_state_dict(obj, path)
+    return dict(check_state_dict(obj, path))
 
 
-def _as_state_dict(obj, path) -> dict[str, np.ndarray]:
+def check_state_dict(obj, path, tensor=np.ndarray) -> dict:
+    """``obj`` itself when it is a flat state_dict (``str`` keys, ``tensor`` values), else a
+    :class:`CheckpointError` (the torch reader passes ``torch.Tensor``)."""
     if not isinstance(obj, dict):
         raise CheckpointError(
             f"{path}: expected a state_dict (a dict of tensors), found {type(obj).__name__}"
         )
-    bad = [k for k, v in obj.items() if not isinstance(k, str) or not isinstance(v, np.ndarray)]
+    bad = [k for k, v in obj.items() if not isinstance(k, str) or not isinstance(v, tensor)]
     if bad:
         raise CheckpointError(
             f"{path}: expected a flat state_dict of tensors; entries {bad[:5]} are not tensors"
         )
-    return dict(obj)
+    return obj

@@ -1,4 +1,4 @@
-"""The torch side of inference: ``.pth`` loading with ``weights_only`` and a fast eval backend.
+"""The torch side of inference: a fast eval backend (``.pth`` loading is in ``pth_torch``).
 
 ``TorchGenerator`` runs the same rearranged eval-mode computation as ``numpy_backend`` (folded
 BatchNorm, linear steps at input resolution, joints-first layout) with torch kernels; the
@@ -7,40 +7,16 @@ trainable reference network is ``networks_torch.Generator``.
 
 from __future__ import annotations
 
-import pickle
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from .checkpoint import save_checkpoint
 from .config import GeneratorConfig
 from .networks_torch import OutputHead
 from .numpy_backend import LRELU, NumpyGenerator
-from .safetensors_io import CheckpointError
 from .sampling import as_w_mean, class_w_mean, truncation_centre
-
-
-def read_pth_torch(path) -> dict[str, np.ndarray]:
-    """``torch.load(path, weights_only=True, map_location="cpu")`` as numpy arrays."""
-    path = Path(path)
-    try:
-        obj = torch.load(path, weights_only=True, map_location="cpu")
-    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError, OSError, KeyError) as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise CheckpointError(
-            f"{path}: expected a torch state_dict of tensors (weights_only load), found a file "
-            f"that cannot be loaded safely: {msg}"
-        ) from exc
-    if not isinstance(obj, dict):
-        raise CheckpointError(
-            f"{path}: expected a state_dict (a dict of tensors), found {type(obj).__name__}"
-        )
-    bad = [k for k, v in obj.items() if not isinstance(k, str) or not isinstance(v, torch.Tensor)]
-    if bad:
-        raise CheckpointError(
-            f"{path}: expected a flat state_dict of tensors; entries {bad[:5]} are not tensors"
-        )
-    return {k: v.detach().cpu().numpy().copy() for k, v in obj.items()}
 
 
 def export_generator(
@@ -48,8 +24,6 @@ def export_generator(
 ) -> Path:
     """Save a ``networks_torch.Generator`` in our format; when ``w_mean`` is not given, the
     generator's own is used, else per-class centres are computed (``n_w_mean`` draws)."""
-    from .checkpoint import save_checkpoint
-
     if w_mean is None:
         w_mean = (
             generator.w_mean

@@ -14,6 +14,7 @@ import numpy as np
 
 from .linalg import frame, normalize
 from .skeleton import J
+from .table import bone_heads, distribute, rig_points
 
 HEIGHT = 0.06  # m above the ground (scaled by leg length / 0.85 m)
 SPEED = 0.30  # m/s
@@ -114,8 +115,6 @@ def two_bone_ik(hip, target, l1, l2, normal):
 
 def lock_feet(plan, x, table, refs, root_head, s, g_src, fps):
     """Apply contacts to the world rotation table; returns (table, root_head, report)."""
-    from .solver import bone_heads, distribute, rig_points
-
     leg_src = source_leg_length(x)
     c = detect_contacts(x, g_src, fps, leg_src)
     heads = bone_heads(plan, table, root_head)

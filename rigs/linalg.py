@@ -137,3 +137,13 @@ def twist_angle(r: np.ndarray, axis: np.ndarray) -> np.ndarray:
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def mv(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``(T, 3, 3) @ (3,)`` -> ``(T, 3)`` (einsum: twice as fast as matmul here)."""
+    return np.einsum("tij,j->ti", m, v)
+
+
+def mvt(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``(T, 3, 3) @ (T, 3)`` -> ``(T, 3)``."""
+    return np.einsum("tij,tj->ti", m, v)

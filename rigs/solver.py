@@ -19,8 +19,9 @@ from .linalg import (
     continuous_quats,
     frame,
     matrix_to_quat,
+    mv,
+    mvt,
     normalize,
-    rotation_power,
     swing,
     twist_angle,
     wrap_angle,
@@ -29,18 +30,9 @@ from .plan import Plan, RolePlan, facing_of, make_plan
 from .preset import Preset, load_preset
 from .rest import RigRest
 from .skeleton import NTU_JOINTS, J
+from .table import distribute
 
 FOREARM_TWIST = 0.5  # share of the hand's twist the forearm takes
-
-
-def mv(m: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``(T, 3, 3) @ (3,)`` -> ``(T, 3)`` (einsum: twice as fast as matmul here)."""
-    return np.einsum("tij,j->ti", m, v)
-
-
-def mvt(m: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``(T, 3, 3) @ (T, 3)`` -> ``(T, 3)``."""
-    return np.einsum("tij,tj->ti", m, v)
 
 
 BEND_LO, BEND_HI = np.sin(np.radians(10.0)), np.sin(np.radians(40.0))
@@ -180,26 +172,6 @@ def solve_world(plan: Plan, x: np.ndarray) -> tuple[np.ndarray, dict]:
     return table, refs
 
 
-def distribute(rp: RolePlan, parent_d: np.ndarray, dr: np.ndarray, table: np.ndarray) -> None:
-    """Write the chain's world rotations into ``table`` (the last bone gets ``dr``)."""
-    n = len(rp.chain)
-    if n == 1 or rp.name == "pelvis":
-        table[:, rp.slots] = dr[:, None]
-        return
-    rel = np.swapaxes(parent_d, -1, -2) @ dr
-    ws = np.arange(1, n + 1) / n
-    if rp.role.mode == "twist":
-        tau = twist_angle(rel, rp.rest_dir)
-        for k, slot in enumerate(rp.slots):
-            table[:, slot] = dr @ axis_angle_matrix(rp.rest_dir, -(1 - ws[k]) * tau)
-        return
-    parts = [parent_d @ rotation_power(rel, w) for w in ws[:-1]] + [dr]
-    chord = sum(mv(p, v) for p, v in zip(parts, rp.rest_vecs))
-    fix = swing(chord, mv(dr, rp.rest_vecs.sum(axis=0)))
-    for slot, p in zip(rp.slots, parts):
-        table[:, slot] = fix @ p
-
-
 def local_rotations(plan: Plan, table: np.ndarray) -> np.ndarray:
     """Pose-bone quaternions ``(T, B, 4)`` from the world rotation table."""
     rest = plan.rest
@@ -214,32 +186,6 @@ def local_rotations(plan: Plan, table: np.ndarray) -> np.ndarray:
     q[..., 0] = 1.0
     q[:, moving] = continuous_quats(matrix_to_quat(m))
     return q
-
-
-def bone_heads(plan: Plan, table: np.ndarray, root_head: np.ndarray) -> np.ndarray:
-    """Posed heads ``(T, B, 3)``; ``root_head`` ``(T, 3)`` is the root bone's posed head."""
-    rest = plan.rest
-    heads = np.empty((len(table), len(rest.names), 3))
-    for i in rest.order():
-        p = rest.parents[i]
-        if i == plan.root:
-            heads[:, i] = root_head
-        elif p < 0:
-            heads[:, i] = rest.heads[i]
-        else:
-            v = rest.heads[i] - rest.heads[p]
-            heads[:, i] = heads[:, p] + mv(table[:, plan.bone_slot[p]], v)
-    return heads
-
-
-def rig_points(plan: Plan, table: np.ndarray, heads: np.ndarray) -> np.ndarray:
-    """Posed NTU joint points on the rig ``(T, 25, 3)`` (nan where the rig has none)."""
-    rest = plan.rest
-    pts = np.full((len(table), len(NTU_JOINTS), 3), np.nan)
-    for j, (b, f) in plan.point_src.items():
-        v = f * (rest.tails[b] - rest.heads[b])
-        pts[:, J[j]] = heads[:, b] + mv(table[:, plan.bone_slot[b]], v)
-    return pts
 
 
 def turn_to_face(x: np.ndarray, facing: np.ndarray) -> tuple[np.ndarray, float]:

@@ -19,6 +19,7 @@ TORCH_ALLOWED = (
     "model_runtime/evaluate",
     "model_runtime/metrics",
     "model_runtime/torch_",
+    "model_runtime/pth_torch",
     "model_runtime/networks_torch",
     "model_runtime/baselines",
     "model_runtime/bench",
