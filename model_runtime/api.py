@@ -15,6 +15,13 @@ import numpy as np
 from .checkpoint import Checkpoint, CheckpointError, load_checkpoint, torch_available
 from .motion_head import to_joints as motion_to_joints
 from .numpy_backend import NumpyGenerator
+from .placement import (
+    ESTIMATE_DRAWS,
+    ESTIMATE_SEED,
+    REFERENCE_BONE_LENGTHS,
+    Placement,
+    estimate_placement,
+)
 from .sampling import as_w_mean, draw_inputs
 from .threads import single_threaded
 
@@ -60,6 +67,32 @@ class LoadedGenerator:
             with single_threaded():  # on one thread: the same centres in every process
                 self._impl.compute_class_w_mean(W_MEAN_DRAWS, seed=W_MEAN_SEED)
         self._rng = np.random.default_rng()
+        self._placement = None
+
+    @property
+    def places_in_metres(self) -> bool:
+        """Whether :meth:`to_joints` gives metres: the file stores its normalisation, or it is a
+        3-D joint-output model of a skeleton whose placement can be estimated (``placement``)."""
+        c = self.config
+        if c.channels != 3:
+            return False
+        return c.has_normalisation or (
+            c.output == "joints" and c.skeleton in REFERENCE_BONE_LENGTHS
+        )
+
+    @property
+    def placement(self) -> Placement | None:
+        """For a model without a stored normalisation (the authors' ``.pth``): scale and axes
+        estimated once from its own motion (``model_runtime.placement``); None otherwise."""
+        if self.config.has_normalisation or not self.places_in_metres:
+            return None
+        if self._placement is None:
+            k = self.config.n_classes
+            labels = np.arange(ESTIMATE_DRAWS) % k
+            with single_threaded():  # the same estimate in every process
+                raw = self.generate(labels, seeds=ESTIMATE_SEED + np.arange(ESTIMATE_DRAWS))
+            self._placement = estimate_placement(raw, self.config.skeleton)
+        return self._placement
 
     def __repr__(self) -> str:
         c = self.config
@@ -174,13 +207,14 @@ class LoadedGenerator:
             noise = [np.zeros((n, 1, t, v), np.float32) for t, v in shapes]
         return self._impl.forward(z, lab, noise, psi=float(psi))
 
-    def to_joints(self, out: np.ndarray) -> np.ndarray:
+    def to_joints(self, out: np.ndarray, plant: bool | None = None) -> np.ndarray:
         """``(N, C, T, V)`` raw output -> ``(N, T, V, 3)`` metres, Z up (``(C, T, V)`` -> ``(T, V, 3)``).
 
         A bone-output model's joints come from forward kinematics (``motion_head``): every bone
-        has its canonical length in every frame."""
+        has its canonical length in every frame; ``plant`` overrides its ``plant_feet``. A model
+        without a stored normalisation is placed by :attr:`placement` (an estimate)."""
         cfg = self.config
-        if not cfg.has_normalisation:
+        if not self.places_in_metres:
             raise ValueError(
                 f"{self.path.name}: the model stores no coordinate normalisation (norm_min/norm_max, "
                 f"or root_mean/root_scale for a bone output), "
@@ -197,7 +231,10 @@ class LoadedGenerator:
             raise ValueError(
                 f"to_joints: expected (N, 3, T, {cfg.num_joints}), got {np.shape(out)}"
             )
-        joints = motion_to_joints(x, cfg)
+        if cfg.has_normalisation:
+            joints = motion_to_joints(x, cfg, plant=plant)
+        else:
+            joints = self.placement.apply(x, cfg.skeleton)
         return joints[0] if single else joints
 
 

@@ -117,10 +117,9 @@ def test_seeds_labels_and_variation(pth, backend):
 
 def test_to_joints(tmp_path, pth, ref):
     params = {k[len("param/") :]: v for k, v in ref.items() if k.startswith("param/")}
-    with pytest.raises(
-        ValueError, match="ntu60_mlp4_t64.pth: the model stores no coordinate normalisation"
-    ):
-        load_generator(pth, backend="numpy").to_joints(np.zeros((1, 3, 64, 25), np.float32))
+    authors = load_generator(pth, backend="numpy")  # no normalisation: placed by estimate
+    j = authors.to_joints(np.zeros((1, 3, 64, 25), np.float32))
+    assert j.shape == (1, 64, 25, 3) and not j.any() and authors.placement is not None
     cfg = GeneratorConfig(n_classes=60, norm_min=[-1.0, -2.0, 0.0], norm_max=[1.0, 2.0, 2.0])
     g = load_generator(save_checkpoint(tmp_path / "m.safetensors", params, cfg), backend="numpy")
     out = np.zeros((2, 3, 64, 25), np.float32)

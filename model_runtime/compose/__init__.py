@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..motion_head import ancestor_matrix, plant_feet, to_joints
+from ..motion_head import ancestor_matrix, plant_feet
 from ..skeletons import get_skeleton
 
 DEFAULT_OVERLAP = 8  # frames shared by two consecutive windows
@@ -185,7 +185,7 @@ def compose(
         raise ValueError(f"overlap: expected 1..{t // 2} frames (half of T = {t}), got {overlap}")
     if candidates < 1:
         raise ValueError(f"candidates: expected >= 1, got {candidates}")
-    if not cfg.has_normalisation or cfg.channels != 3:
+    if not g.places_in_metres:
         raise ValueError(f"{g.path.name}: compose needs a model whose output converts to metres")
     chain = _Chain(cfg.skeleton, overlap)
     labels = np.zeros(total, np.int64)
@@ -197,7 +197,7 @@ def compose(
         while left > 0:
             seeds = _window_seeds(seed, window, candidates)
             raw = g.generate(np.full(len(seeds), label), seeds=seeds, psi=psi, variation=variation)
-            wins = to_joints(raw, cfg, plant=False).astype(np.float64)
+            wins = g.to_joints(raw, plant=False).astype(np.float64)
             if window == 0:
                 best = 0
                 aligned = wins[0]
