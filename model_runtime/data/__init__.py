@@ -2,8 +2,8 @@
 preprocessed arrays. numpy + stdlib only. See docs/DATA.md.
 
 Submodules: ``bvh`` (reader, forward kinematics), ``cmu`` (Daz -> NTU-25 mapping,
-``clip_to_ntu25``), ``resample``, ``windows``, ``labels``, ``dataset`` (build the ``.npz``),
-``ntu_skeleton`` (NTU RGB+D ``.skeleton`` reader/writer), ``authors_npy`` (the authors'
+``read_clip``, ``clip_to_ntu25``), ``humanoid`` (any other humanoid skeleton, through ``rigs``),
+``resample``, ``windows``, ``labels``, ``dataset`` (build the ``.npz``), ``ntu_skeleton`` (NTU RGB+D ``.skeleton`` reader/writer), ``authors_npy`` (the authors'
 ``(N, C, T, V, M)`` arrays and label pickles), ``preview`` (PNG contact sheets), ``errors``.
 """
 

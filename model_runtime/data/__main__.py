@@ -9,6 +9,7 @@ preview       a contact sheet (.png) of stick figures, a few windows per class
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 
@@ -16,7 +17,8 @@ import numpy as np
 
 from . import dataset
 from .errors import DataFormatError
-from .labels import read_sources
+from .humanoid import UNIT_NAMES
+from .labels import MAX_FPS, MIN_FPS, read_sources
 from .npzio import save_npz
 from .resample import resample
 
@@ -28,6 +30,26 @@ def _partners(text: str) -> tuple[int, ...]:
         raise argparse.ArgumentTypeError(f"expected subjects like 60,61, got {text!r}") from None
 
 
+def _fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 < v < 1.0:  # also NaN
+        raise argparse.ArgumentTypeError(f"{text} is not between 0 and 1 (both excluded)")
+    return v
+
+
+def _fps(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(v) and MIN_FPS <= v <= MAX_FPS):
+        raise argparse.ArgumentTypeError(f"{text} is not from {MIN_FPS:g} to {MAX_FPS:g}")
+    return v
+
+
 def _window_options(pr: argparse.ArgumentParser) -> None:
     d = dataset.Options()
     pr.add_argument("--out", required=True, help="output .npz")
@@ -36,7 +58,10 @@ def _window_options(pr: argparse.ArgumentParser) -> None:
         "--stride", type=int, default=d.stride, help=f"window stride (default {d.stride})"
     )
     pr.add_argument(
-        "--fps", type=float, default=d.fps, help=f"target frame rate (default {d.fps:g})"
+        "--fps",
+        type=_fps,
+        default=d.fps,
+        help=f"target frame rate, {MIN_FPS:g} to {MAX_FPS:g} (default {d.fps:g})",
     )
     pr.add_argument(
         "--min-clips",
@@ -52,9 +77,9 @@ def _window_options(pr: argparse.ArgumentParser) -> None:
     )
     pr.add_argument(
         "--test-fraction",
-        type=float,
+        type=_fraction,
         default=d.test_fraction,
-        help="share of clip groups per class in test (default 0.2)",
+        help="share of clip groups per class in test, between 0 and 1 (default 0.2)",
     )
     pr.add_argument("--seed", type=int, default=d.seed, help="split seed (default 0)")
     pr.add_argument(
@@ -87,6 +112,19 @@ def _parser() -> argparse.ArgumentParser:
         action="append",
         help="subjects whose takes with the same number stay on one side (default 60,61; repeatable)",
     )
+    pr.add_argument(
+        "--units",
+        choices=("auto", *UNIT_NAMES),
+        default="auto",
+        help="file unit of BVH skeletons other than the Daz one: "
+        + ", ".join(f"{k} = {v}" for k, v in UNIT_NAMES.items())
+        + " (default auto: from the skeleton's rest height)",
+    )
+    pr.add_argument(
+        "--skip-bad",
+        action="store_true",
+        help="leave out (and list) clips that cannot be read instead of stopping",
+    )
     _window_options(pr)
     fa = sub.add_parser("from-authors", help="the same .npz from the authors' data.npy + label.pkl")
     fa.add_argument("--data", required=True, help="(N, C, T, V, M) .npy")
@@ -104,7 +142,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _options(args, partners) -> dataset.Options:
+    units = getattr(args, "units", "auto")
     return dataset.Options(
+        units=None if units == "auto" else units,
+        skip_bad=getattr(args, "skip_bad", False),
         T=args.T,
         stride=args.stride,
         fps=args.fps,
@@ -132,11 +173,32 @@ def _write(args, data, opts, t0) -> int:
     return 0
 
 
+def _skeleton_summary(clips, skeletons) -> None:
+    """One line per way a skeleton was mapped, with its clips."""
+    groups: dict[tuple[str, str], list[str]] = {}
+    for c in clips:
+        if c.clip in skeletons:
+            s = skeletons[c.clip]
+            groups.setdefault((s.kind, s.how), []).append(c.clip)
+    for (kind, how), ids in sorted(groups.items()):
+        shown = ", ".join(ids if len(ids) <= 12 else ids[:10] + ["..."])
+        print(f"skeleton {kind}: {how}: {len(ids)} clip(s): {shown}")
+
+
 def prepare(args) -> int:
     t0 = time.perf_counter()
     opts = _options(args, tuple(args.partners) if args.partners else dataset.DEFAULT_PARTNERS)
-    clips = read_sources(args.source)
-    data = dataset.build(clips, opts, progress=not args.no_progress)
+    skipped: list = []
+    clips = read_sources(args.source, skipped if opts.skip_bad else None)
+    skeletons: dict = {}
+    data = dataset.build(
+        clips, opts, progress=not args.no_progress, skeletons=skeletons, skipped=skipped
+    )
+    _skeleton_summary(clips, skeletons)
+    if skipped:
+        print(f"skipped {len(skipped)} bad input(s) (--skip-bad):")
+        for e in skipped:
+            print(f"  {e}")
     return _write(args, data, opts, t0)
 
 

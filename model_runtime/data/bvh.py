@@ -29,6 +29,9 @@ from .errors import BvhError
 
 _CHANNEL_NAMES = {f"{a}{k}" for a in "XYZ" for k in ("position", "rotation")}
 MAX_FRAMES = 10_000_000
+# No skeleton nests this deep (a humanoid is about 20 levels, a face or hair rig under 100); a
+# deeper hierarchy is a broken or hostile file, refused at the first joint past the limit.
+MAX_DEPTH = 1000
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,6 +170,7 @@ def _parse_hierarchy(lines: list[str], path: str):
         raise BvhError(path, f"line {ln}", f"expected 'ROOT', found {tok!r}")
     stack: list[int] = []
     end_nodes: set[int] = set()
+    seen: set[str] = set()  # names so far: a list lookup made parsing quadratic in the joints
     kind = "ROOT"
     while True:
         if kind == "End":
@@ -178,8 +182,13 @@ def _parse_hierarchy(lines: list[str], path: str):
             if name in ("{", "}"):
                 raise BvhError(path, f"line {ln}", f"{kind} without a name")
             parent = stack[-1] if stack else -1
-        if name in names:
+        if name in seen:
             raise BvhError(path, f"line {ln}", f"duplicate joint name {name!r}")
+        if len(stack) >= MAX_DEPTH:
+            raise BvhError(
+                path, f"line {ln}", f"hierarchy deeper than {MAX_DEPTH} levels at {name!r}"
+            )
+        seen.add(name)
         take("{")
         _, ln = take("OFFSET")
         off = [_float(take()[0], path, ln, "OFFSET") for _ in range(3)]

@@ -1,6 +1,7 @@
-"""CMU clips in the cgspeed "Daz-friendly" BVH release -> NTU RGB+D 25 joints.
+"""CMU clips in the cgspeed "Daz-friendly" BVH release -> NTU RGB+D 25 joints; other humanoid
+skeletons through ``humanoid.py`` (:func:`read_clip` picks the one that applies).
 
-The mapping (docs/DATA.md has the table with the reason for each row):
+The Daz mapping (docs/DATA.md has the table with the reason for each row):
 
 - 21 NTU joints are Daz joint origins (e.g. ``ElbowLeft`` <- ``lForeArm``, ``FootLeft`` <- the
   ``lFoot`` end site, i.e. the toe);
@@ -18,6 +19,14 @@ import numpy as np
 
 from .bvh import Bvh, forward_kinematics, read_bvh
 from .errors import BvhError
+from .humanoid import (
+    SkeletonMap,
+    check_size,
+    match_skeleton,
+    matched_to_ntu25,
+    starts_at_rest,
+    up_rotation,
+)
 from .ntu25 import JOINTS as NTU_JOINTS
 from .resample import resample
 
@@ -98,18 +107,71 @@ def daz_to_ntu25(bvh: Bvh, frames: slice | np.ndarray | None = None) -> np.ndarr
     return out
 
 
-def clip_to_ntu25(
-    path: str | os.PathLike, source_fps: float, target_fps: float = 30.0
-) -> np.ndarray:
-    """One clip as NTU-25 joint positions ``(T, 25, 3)`` float64, metres, Z up, ``target_fps``.
+def is_daz(bvh: Bvh) -> bool:
+    """Whether the skeleton has every joint the Daz table names (then that table is used)."""
+    have = set(bvh.names)
+    need = set(DIRECT.values()) | {j for v in MIDPOINT.values() for j in v} | {HEAD[0], *HEAD[1]}
+    need |= {j for frame, chain in FINGER_TIPS.values() for j in (frame, *chain)}
+    return need <= have
+
+
+DAZ_MAP = SkeletonMap(
+    kind="daz",
+    how="Daz CMU table (joint names), Y up, centimetres",
+    scale=DAZ_SCALE,
+    units="cm",
+    up="+Y",
+    rotation=up_rotation("+Y"),
+    rest_height=float("nan"),
+)
+
+
+def skeleton_map(bvh: Bvh, units: str | None = None) -> SkeletonMap:
+    """The Daz table for the Daz skeleton (centimetres whatever ``units`` says), else the
+    humanoid matcher's map (``humanoid.py``; ``units`` as there)."""
+    check_size(bvh)
+    if is_daz(bvh):
+        return DAZ_MAP
+    return match_skeleton(bvh, units=units)
+
+
+def read_clip(
+    path: str | os.PathLike,
+    source_fps: float,
+    target_fps: float = 30.0,
+    units: str | None = None,
+) -> tuple[np.ndarray, SkeletonMap]:
+    """One clip as NTU-25 joints ``(T, 25, 3)`` (metres, Z up, ``target_fps``) and how its
+    skeleton was mapped.
 
     :param source_fps: the clip's true frame rate (the ``fps`` column of ``labels.csv``; the salsa
         headers say 120 but the takes are 60 fps)
-    The converter's T-pose frame 0 and its blend into the capture (``LEAD_IN_FRAMES`` in all)
-    are dropped before resampling.
+    :param units: the file unit for a skeleton that is not the Daz one (``None``: detected)
+
+    The Daz files lose the converter's T-pose frame 0 and its blend into the capture
+    (``LEAD_IN_FRAMES`` in all). Another skeleton loses the same frames when its frame 0 is its
+    rest pose (``humanoid.starts_at_rest``, as the cgspeed releases write it), none otherwise.
     """
     bvh = read_bvh(path)
-    if bvh.n_frames <= LEAD_IN_FRAMES:
-        raise BvhError(bvh.path, None, f"no frames after the {LEAD_IN_FRAMES}-frame lead-in")
-    joints = daz_to_ntu25(bvh, frames=slice(LEAD_IN_FRAMES, None))
-    return resample(joints, source_fps, target_fps)
+    smap = skeleton_map(bvh, units)
+    if smap.kind == "daz":
+        lead = LEAD_IN_FRAMES
+    else:
+        lead = LEAD_IN_FRAMES if starts_at_rest(bvh, smap) else 0
+    if bvh.n_frames <= lead:
+        after = f" after the {lead}-frame lead-in" if lead else ""
+        raise BvhError(bvh.path, None, f"no frames{after}")
+    frames = slice(lead, None)
+    if smap.kind == "daz":
+        joints = daz_to_ntu25(bvh, frames=frames)
+    else:
+        joints = matched_to_ntu25(bvh, smap, frames=frames)
+    return resample(joints, source_fps, target_fps), smap
+
+
+def clip_to_ntu25(
+    path: str | os.PathLike, source_fps: float, target_fps: float = 30.0
+) -> np.ndarray:
+    """One clip as NTU-25 joint positions ``(T, 25, 3)`` float64, metres, Z up, ``target_fps``
+    (:func:`read_clip` without the skeleton map)."""
+    return read_clip(path, source_fps, target_fps)[0]

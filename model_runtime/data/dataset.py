@@ -19,6 +19,9 @@ key             shape / dtype   meaning
 ``weight``      (N,) f32        class-balancing sample weight: within each split every class
                                 has the same total weight; mean 1 per split
 ``clips``       (C,) str        clips used; ``clip_split``/``clip_class``/``clip_frames`` per clip
+``clip_skeleton`` (C,) str      how each clip's skeleton was mapped: ``daz`` (the Daz table),
+                                ``matched`` (the humanoid matcher), or what ``build`` was told;
+                                ``clip_skeleton_how`` (C,) str: the line ``prepare`` prints
 ``train_clips`` ``test_clips``  the split lists
 ``yaw`` ``mirror`` () bool      options used
 =============== =============== ==========================================================
@@ -33,8 +36,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cmu import clip_to_ntu25
-from .labels import ClipInfo
+from .cmu import read_clip
+from .errors import DataFormatError
+from .labels import MAX_FPS, MIN_FPS, ClipInfo
 from .windows import check_coordinates, clip_problems, cut_windows, floor_height, mirror, pad_to
 
 DEFAULT_MIN_CLIPS = 5  # keeps the classes of the held-out evaluation clips (6 or more clips)
@@ -54,6 +58,16 @@ class Options:
     mirror: bool = False
     short: str = "drop"  # clips shorter than T: "drop" or "pad" (hold the last frame)
     partners: tuple[tuple[int, ...], ...] = DEFAULT_PARTNERS
+    units: str | None = None  # file unit of non-Daz BVH skeletons (None: from the rest height)
+    skip_bad: bool = False  # a clip that cannot be read is listed and left out, not an error
+
+    def __post_init__(self):
+        if not 0.0 < self.test_fraction < 1.0:  # also NaN
+            raise ValueError(
+                f"test fraction must be between 0 and 1 (exclusive), got {self.test_fraction}"
+            )
+        if not MIN_FPS <= self.fps <= MAX_FPS:
+            raise ValueError(f"fps must be from {MIN_FPS:g} to {MAX_FPS:g}, got {self.fps}")
 
 
 def group_key(clip: ClipInfo, partners: Sequence[Sequence[int]]) -> str:
@@ -115,15 +129,42 @@ def _progress(i: int, n: int, label: str, stream) -> None:
     stream.flush()
 
 
+@dataclass(frozen=True)
+class Skeleton:
+    """How one clip's skeleton was mapped: ``kind`` and a line saying how (``SkeletonMap``)."""
+
+    kind: str
+    how: str
+
+
 def load_clips(
-    clips: Sequence[ClipInfo], fps: float, progress: bool = False, stream=sys.stderr
+    clips: Sequence[ClipInfo],
+    fps: float,
+    progress: bool = False,
+    stream=sys.stderr,
+    units: str | None = None,
+    skipped: list | None = None,
+    skeletons: dict | None = None,
 ) -> dict[str, np.ndarray]:
-    """``clip id -> (F, 25, 3)`` NTU joints in metres at ``fps`` (T-pose dropped)."""
+    """``clip id -> (F, 25, 3)`` NTU joints in metres at ``fps`` (T-pose dropped).
+
+    :param skipped: when given, a clip that cannot be read (its :class:`DataFormatError` or
+        ``OSError``) is left out and the error appended here instead of raised
+    :param skeletons: when given, filled with ``clip id ->`` :class:`Skeleton`
+    """
     out = {}
     for i, c in enumerate(clips):
         if progress:
             _progress(i, len(clips), c.clip, stream)
-        out[c.clip] = clip_to_ntu25(c.path, c.fps, fps)
+        try:
+            out[c.clip], smap = read_clip(c.path, c.fps, fps, units=units)
+        except (DataFormatError, OSError) as e:
+            if skipped is None:
+                raise
+            skipped.append(e)
+            continue
+        if skeletons is not None:
+            skeletons[c.clip] = Skeleton(smap.kind, smap.how)
     if progress:
         _progress(len(clips), len(clips), "done", stream)
     return out
@@ -135,19 +176,46 @@ def build(
     joints: dict[str, np.ndarray] | None = None,
     progress: bool = False,
     log: Callable[[str], None] = print,
+    skeletons: dict | None = None,
+    skipped: list | None = None,
 ) -> dict[str, np.ndarray]:
-    """The data set arrays (see the module docstring) for ``clips``."""
+    """The data set arrays (see the module docstring) for ``clips``.
+
+    :param joints: the clips' joints (``load_clips`` when ``None``); clips missing from it were
+        skipped
+    :param skeletons: ``clip id ->`` :class:`Skeleton` (filled by ``load_clips`` when ``joints``
+        is ``None``; a clip missing from it gets ``Skeleton("given", "")``)
+    :param skipped: errors of clips left out under ``opts.skip_bad`` are appended here
+    """
     if opts.split not in ("clip", "none"):
         raise ValueError(f"split must be 'clip' or 'none', got {opts.split!r}")
     if opts.short not in ("drop", "pad"):
         raise ValueError(f"short must be 'drop' or 'pad', got {opts.short!r}")
     clips = sorted(clips, key=lambda c: c.clip)
+    if skipped is None:
+        skipped = []
+    if skeletons is None:
+        skeletons = {}
     if joints is None:
-        joints = load_clips(clips, opts.fps, progress=progress)
+        joints = load_clips(
+            clips,
+            opts.fps,
+            progress=progress,
+            units=opts.units,
+            skipped=skipped if opts.skip_bad else None,
+            skeletons=skeletons,
+        )
+    clips = [c for c in clips if c.clip in joints]
     per_clip: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for c in clips:
         j = joints[c.clip]
-        check_coordinates(j, c.path, f"clip {c.clip}")
+        try:
+            check_coordinates(j, c.path, f"clip {c.clip}")
+        except DataFormatError as e:
+            if not opts.skip_bad:
+                raise
+            skipped.append(e)
+            continue
         problems = clip_problems(j, opts.fps)
         if problems:
             log(f"skipped {c.clip} ({c.action}): implausible, {'; '.join(problems)}")
@@ -217,6 +285,12 @@ def build(
         "clip_split": np.array([side[c.clip] for c in used], dtype="<U5"),
         "clip_class": np.array([class_names.index(c.action) for c in used], dtype=np.int64),
         "clip_frames": np.array([len(joints[c.clip]) for c in used], dtype=np.int64),
+        "clip_skeleton": np.array(
+            [skeletons.get(c.clip, Skeleton("given", "")).kind for c in used], dtype=str
+        ),
+        "clip_skeleton_how": np.array(
+            [skeletons.get(c.clip, Skeleton("given", "")).how for c in used], dtype=str
+        ),
         "train_clips": np.array(sorted(k for k, v in side.items() if v == "train"), dtype=str),
         "test_clips": np.array(sorted(k for k, v in side.items() if v == "test"), dtype=str),
         "yaw": np.bool_(opts.yaw),
