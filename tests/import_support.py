@@ -15,10 +15,9 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ("kinetic_gan_addon", "model_runtime", "rigs", "tools")
-ADDON = "kinetic_gan_addon"
-VENDORED = ("model_runtime", "rigs")  # copied inside the add-on package in the built zip
+from tools.build_extension import ADDON, REPO, VENDORED  # VENDORED: copied inside the add-on
+
+PACKAGES = (ADDON, *VENDORED, "tools")
 
 
 @dataclass(frozen=True)
@@ -80,9 +79,12 @@ def _walk(nodes, in_function=False):
         yield from _walk(ast.iter_child_nodes(node), inner)
 
 
-def imports(path: Path, packages=PACKAGES, root: Path = REPO) -> list[Import]:
-    """Every import of the file, resolved to dotted names (see the module docstring)."""
-    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+def imports(path: Path, packages=PACKAGES, root: Path = REPO, source: str | None = None):
+    """Every import of the file (or of ``source`` as if it were that file), resolved to dotted
+    names (see the module docstring)."""
+    if source is None:
+        source = path.read_text(encoding="utf-8")
+    tree = ast.parse(source, filename=str(path))
     modules = project_modules(packages, root)
     found = []
     for node, top in _walk(tree.body):

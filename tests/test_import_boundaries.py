@@ -1,77 +1,119 @@
 """The layering rules, checked by reading the source (ast), not by importing it.
 
+Every import counts: absolute and relative (resolved against the module's package), at module
+level and inside functions (``import_support``).
+
 - ``bpy`` (and ``mathutils``, ``bmesh``) only under ``kinetic_gan_addon/``;
-- ``rigs/`` imports neither bpy nor torch;
-- the numpy inference modules of ``model_runtime`` never import torch.
+- ``rigs/`` imports neither bpy nor torch; ``rigs`` and ``model_runtime`` import neither each
+  other nor the add-on;
+- only training code and the optional torch backend import torch, and shipped code reaches the
+  torch backend only inside a function (the declaration is in ``tools/build_extension.py``).
 """
 
-import ast
 from pathlib import Path
 
 import pytest
+from import_support import REPO, imports, module_name, project_files, top_names
 
-REPO = Path(__file__).resolve().parents[1]
+from tools import build_extension
+
 BLENDER_MODULES = {"bpy", "mathutils", "bmesh", "bpy_extras", "gpu"}
-# Modules of model_runtime that may import torch: training, evaluation and the torch backend.
-TORCH_ALLOWED = (
-    "model_runtime/train",
-    "model_runtime/export",
-    "model_runtime/evaluate",
-    "model_runtime/metrics",
-    "model_runtime/torch_",
-    "model_runtime/pth_torch",
-    "model_runtime/networks_torch",
-    "model_runtime/baselines",
-    "model_runtime/bench",
-)
-
-
-def _imports(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-    names = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names.update(alias.name.split(".")[0] for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names.add(node.module.split(".")[0])
-    return names
+LIBRARIES = build_extension.VENDORED
 
 
 def _py_files(folder: str):
     return sorted((REPO / folder).rglob("*.py"))
 
 
+def _rel(path: Path) -> str:
+    return path.relative_to(REPO).as_posix()
+
+
+def _module_path(name: str) -> str:
+    """``model_runtime.torch_backend`` -> ``model_runtime/torch_backend.py`` (or a package's
+    ``__init__.py``)."""
+    path = Path(*name.split("."))
+    return (path / "__init__.py" if (REPO / path).is_dir() else path.with_suffix(".py")).as_posix()
+
+
 @pytest.mark.parametrize("folder", ["model_runtime", "rigs", "tools"])
 def test_no_blender_outside_addon(folder):
-    offenders = [
-        str(p.relative_to(REPO)) for p in _py_files(folder) if _imports(p) & BLENDER_MODULES
-    ]
+    offenders = [_rel(p) for p in _py_files(folder) if top_names(p) & BLENDER_MODULES]
     assert offenders == []
 
 
 def test_rigs_is_numpy_only():
-    offenders = [
-        str(p.relative_to(REPO)) for p in _py_files("rigs") if _imports(p) & {"torch", "bpy"}
-    ]
+    offenders = [_rel(p) for p in _py_files("rigs") if top_names(p) & {"torch", "bpy"}]
     assert offenders == []
 
 
-def test_inference_path_has_no_torch():
-    offenders = []
-    for p in _py_files("model_runtime"):
-        rel = p.relative_to(REPO).as_posix()
-        if rel.startswith(TORCH_ALLOWED):
-            continue
-        if "torch" in _imports(p):
-            offenders.append(rel)
-    assert offenders == []
+@pytest.mark.parametrize("folder", LIBRARIES)
+def test_libraries_do_not_import_each_other_or_the_addon(folder):
+    others = {build_extension.ADDON, "tools", *LIBRARIES} - {folder}
+    offenders = {_rel(p): sorted(top_names(p) & others) for p in _py_files(folder)}
+    assert {k: v for k, v in offenders.items() if v} == {}
+
+
+def torch_offenders(path: Path, source: str | None = None) -> list[str]:
+    """Breaches of the torch rules of ``tools/build_extension.py`` in one module: outside
+    DEV_ONLY / TORCH_BACKEND it imports torch; shipped, it imports the torch backend at module
+    level or imports DEV_ONLY code at all."""
+    rel = _rel(path)
+    if build_extension.is_dev_only(rel):
+        return []
+    torch_backend = build_extension.is_torch_backend(rel)
+    out = []
+    for i in imports(path, source=source):
+        target = _module_path(i.name)
+        if i.name.split(".")[0] == "torch" and not torch_backend:
+            out.append(f"{rel}:{i.line} imports torch")
+        elif build_extension.is_dev_only(target):
+            out.append(f"{rel}:{i.line} ships but imports {i.name}, which does not ship")
+        elif build_extension.is_torch_backend(target) and i.top_level and not torch_backend:
+            out.append(f"{rel}:{i.line} imports the torch backend {i.name} at module level")
+    return out
+
+
+def test_only_training_code_and_the_torch_backend_import_torch():
+    files = [p for folder in (build_extension.ADDON, *LIBRARIES) for p in _py_files(folder)]
+    assert [o for p in files for o in torch_offenders(p)] == []
+
+
+@pytest.mark.parametrize(
+    ("source", "found"),
+    [
+        ("from .torch_backend import TorchGenerator\n", "at module level"),
+        ("from . import networks_torch\n", "at module level"),
+        ("def f():\n    from .torch_backend import TorchGenerator\n", None),
+        ("from .train import loop\n", "does not ship"),
+        ("def f():\n    from .metrics.fid import fid\n", "does not ship"),
+        ("def f():\n    from ..model_runtime import evaluate\n", "does not ship"),
+        ("import torch\n", "imports torch"),
+        ("from .checkpoint import load_checkpoint\n", None),
+    ],
+)
+def test_the_torch_rules_see_relative_imports(source, found):
+    """A relative reach into the torch backend or training code fails like an absolute one."""
+    got = torch_offenders(REPO / "model_runtime" / "probe.py", source)
+    assert [found in g for g in got] == ([] if found is None else [True])
 
 
 def test_addon_is_not_named_absolutely():
-    """Extensions load as bl_ext.<repo>.<id>; the add-on must never import itself by name."""
-    offenders = [
-        str(p.relative_to(REPO))
-        for p in _py_files("kinetic_gan_addon")
-        if {"kinetic_gan_addon", "model_runtime", "rigs"} & _imports(p)
-    ]
+    """Extensions load as bl_ext.<repo>.<id>; the add-on never imports itself by name, and only
+    ``deps.py`` names ``model_runtime`` and ``rigs`` (their source-tree layout)."""
+    offenders = []
+    for p in _py_files(build_extension.ADDON):
+        for i in imports(p):
+            top = i.name.split(".")[0]
+            if i.level or top not in {build_extension.ADDON, *LIBRARIES}:
+                continue
+            if _rel(p) == "kinetic_gan_addon/deps.py" and i.name in LIBRARIES:
+                continue
+            offenders.append(f"{_rel(p)}:{i.line} {i.name}")
     assert offenders == []
+
+
+def test_every_project_module_is_read():
+    assert {"model_runtime.torch_backend", "rigs.solver", "kinetic_gan_addon.deps"} <= {
+        module_name(p) for p in project_files()
+    }

@@ -4,8 +4,9 @@
 
 The zip's root is the extension package (``bl_ext.<repo>.kinetic_gan``): the add-on modules of
 ``kinetic_gan_addon/`` at the top, with ``model_runtime/`` and ``rigs/`` copied *inside* it (see
-``kinetic_gan_addon/deps.py``) and the bundled weights under ``models/``. Training and
-evaluation code (torch only) stays out. The staged folder is validated and packed by the
+``kinetic_gan_addon/deps.py``) and the bundled weights under ``models/``. What ships is declared
+once, below (:data:`DEV_ONLY`, :data:`TORCH_BACKEND`); the tests read the same declaration. The
+staged folder is validated and packed by the
 ``bl_pkg`` command-line builder that ships inside the ``bpy`` wheel, the same code as
 ``blender --command extension validate|build``; a manifest error fails the build.
 """
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import shutil
 import subprocess
 import sys
@@ -21,9 +23,70 @@ import tomllib
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-# model_runtime modules that need torch and only serve training / evaluation.
-TRAINING_ONLY = ("train", "train.py", "export.py", "evaluate.py", "baselines.py", "metrics")
+
+# What the extension ships, declared once (stage() copies it; tests/test_import_boundaries.py and
+# tests/test_extension_contents.py check it). The zip's root is the ADDON package; the VENDORED
+# packages are copied inside it. Every file of these three folders ships except caches, tests and
+# DEV_ONLY (repository paths; one ending in "/" is a folder). The rules the tests enforce:
+# - only DEV_ONLY and TORCH_BACKEND modules import torch;
+# - a shipped module imports a TORCH_BACKEND module only inside a function (when that backend is
+#   chosen) and never imports DEV_ONLY code, so everything else runs in a Blender without torch.
+ADDON = "kinetic_gan_addon"
+VENDORED = ("model_runtime", "rigs")
+# Training, evaluation, benches, pictures and the command lines built on them: never shipped.
+# (The batch renderer's `bench` commands ship: they run from an installed extension too.)
+DEV_ONLY = (
+    "kinetic_gan_addon/bench.py",
+    "model_runtime/train/",
+    "model_runtime/metrics/",
+    "model_runtime/evaluate.py",
+    "model_runtime/baselines.py",
+    "model_runtime/export.py",
+    "model_runtime/bench.py",
+    "model_runtime/pictures.py",
+    "model_runtime/data/preview.py",
+    "model_runtime/data/__main__.py",
+    "model_runtime/compose/__main__.py",
+    "rigs/bench.py",
+)
+# The optional torch inference backend (preferences: backend "torch"; .pth files read with torch
+# where it is installed): shipped, imports torch. TorchGenerator uses the trainable networks'
+# output head, so networks_torch ships as part of it.
+TORCH_BACKEND = (
+    "model_runtime/torch_backend.py",
+    "model_runtime/pth_torch.py",
+    "model_runtime/networks_torch.py",
+)
 IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*_test.py", "test_*.py")
+
+
+def _listed(rel: str, entries) -> bool:
+    return any(rel == e or (e.endswith("/") and rel.startswith(e)) for e in entries)
+
+
+def is_dev_only(rel: str) -> bool:
+    """Whether the repository path ``rel`` (posix) is training / development code."""
+    return _listed(rel, DEV_ONLY)
+
+
+def is_torch_backend(rel: str) -> bool:
+    return _listed(rel, TORCH_BACKEND)
+
+
+def shipped_files() -> list[tuple[Path, str]]:
+    """``(source, path in the zip)`` of every code and data file of the add-on and the vendored
+    packages that ships (the manifest, the licence and the weights are added by :func:`stage`)."""
+    out = []
+    for top, prefix in ((ADDON, ""), *((name, f"{name}/") for name in VENDORED)):
+        for folder, dirs, files in os.walk(REPO / top):
+            rel = Path(folder).relative_to(REPO).as_posix()
+            dirs[:] = sorted(set(dirs) - IGNORE(folder, dirs))
+            dirs[:] = [d for d in dirs if not is_dev_only(f"{rel}/{d}/")]
+            for name in sorted(set(files) - IGNORE(folder, files)):
+                if not is_dev_only(f"{rel}/{name}"):
+                    src = Path(folder) / name
+                    out.append((src, prefix + src.relative_to(REPO / top).as_posix()))
+    return out
 
 
 def find_blender_ext_cli() -> Path:
@@ -42,15 +105,11 @@ def stage(dest: Path) -> Path:
     """Lay out the extension's files in ``dest`` and return it."""
     if dest.exists():
         shutil.rmtree(dest)
-    shutil.copytree(REPO / "kinetic_gan_addon", dest, ignore=IGNORE)
+    for src, rel in shipped_files():
+        (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, dest / rel)
     shutil.copy2(REPO / "blender_manifest.toml", dest / "blender_manifest.toml")
     shutil.copy2(REPO / "LICENSE", dest / "LICENSE")
-    shutil.copytree(REPO / "rigs", dest / "rigs", ignore=IGNORE)
-    shutil.copytree(
-        REPO / "model_runtime",
-        dest / "model_runtime",
-        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", *TRAINING_ONLY),
-    )
     models = dest / "models"
     models.mkdir()
     for weights in sorted((REPO / "models").glob("*.safetensors")):
