@@ -99,7 +99,9 @@ def imports(path: Path, packages=PACKAGES, root: Path = REPO, source: str | None
         else:
             base = node.module
         for alias in node.names:
-            sub = _unvendor(f"{base}.{alias.name}")
+            # beyond the top (``from ... import rigs`` in model_runtime/data): the extension's
+            # sibling package
+            sub = _unvendor(f"{base}.{alias.name}" if base else alias.name)
             name = sub if sub in modules else _unvendor(base)
             found.append(Import(name, node.level, node.lineno, top))
     return found

@@ -4,8 +4,8 @@ Every import counts: absolute and relative (resolved against the module's packag
 level and inside functions (``import_support``).
 
 - ``bpy`` (and ``mathutils``, ``bmesh``) only under ``kinetic_gan_addon/``;
-- ``rigs/`` imports neither bpy nor torch; ``rigs`` and ``model_runtime`` import neither each
-  other nor the add-on;
+- ``rigs/`` imports neither bpy nor torch, nor anything else of the project; ``model_runtime``
+  never imports the add-on;
 - only training code and the optional torch backend import torch, and shipped code reaches the
   torch backend only inside a function (the declaration is in ``tools/build_extension.py``).
 """
@@ -47,9 +47,14 @@ def test_rigs_is_numpy_only():
     assert offenders == []
 
 
+# What each library may import of the project: rigs stands alone; model_runtime's data
+# preparation matches BVH skeletons with rigs (model_runtime.data.humanoid).
+MAY_IMPORT = {"rigs": set(), "model_runtime": {"rigs"}}
+
+
 @pytest.mark.parametrize("folder", LIBRARIES)
-def test_libraries_do_not_import_each_other_or_the_addon(folder):
-    others = {build_extension.ADDON, "tools", *LIBRARIES} - {folder}
+def test_libraries_import_neither_the_addon_nor_each_other_beyond_the_rules(folder):
+    others = {build_extension.ADDON, "tools", *LIBRARIES} - {folder} - MAY_IMPORT[folder]
     offenders = {_rel(p): sorted(top_names(p) & others) for p in _py_files(folder)}
     assert {k: v for k, v in offenders.items() if v} == {}
 
