@@ -21,9 +21,7 @@ import numpy as np
 
 from . import bridge, runtime, scene
 from .compat import actions
-from .deps import rigs, submodule
-
-request = submodule("model_runtime.request")
+from .deps import model_runtime, rigs
 
 
 def keyframe_insert_motion(scene_, obj, bone_names, rotations, frame_start=1, root_bone=None,
@@ -101,8 +99,8 @@ def bench_latency(model="default", frames=64, repeat=5, backend="numpy") -> dict
     best = {"generate": np.inf, "retarget": np.inf, "keyframe": np.inf}
     for i in range(repeat):
         t0 = time.perf_counter()
-        req = request.MotionRequest.single(0, frames, seed=i, psi=0.95, redraw=False)
-        joints = request.make_motion(g, req).joints
+        req = model_runtime.MotionRequest.single(0, frames, seed=i, psi=0.95, redraw=False)
+        joints = model_runtime.make_motion(g, req).joints
         t1 = time.perf_counter()
         rest = bridge.rig_rest(rig)
         res = rigs.retarget(joints, rest, preset)

@@ -16,11 +16,8 @@ import numpy as np
 
 from . import bridge, mapping, runtime
 from .compat import actions
-from .deps import rigs, submodule
+from .deps import model_runtime, rigs
 from .scene import apply_motion
-
-quality = submodule("model_runtime.quality")
-request = submodule("model_runtime.request")
 
 
 class GenerationError(Exception):
@@ -67,7 +64,7 @@ def default_class(generator) -> str:
 def class_index(generator, class_name: str) -> int:
     """The model's class ``class_name`` (the one lookup rule: ``model_runtime.request``)."""
     try:
-        return request.class_index(generator.config.class_names, class_name)
+        return model_runtime.class_index(generator.config.class_names, class_name)
     except ValueError as exc:
         raise GenerationError(f"The model has {exc}") from None
 
@@ -78,7 +75,7 @@ def plausibility_warnings(
     """A message per generated clip ``(N, T, V, 3)`` whose joints fly implausibly far from the
     pelvis; frames are numbered from ``first_frame`` (the scene frame of the first key)."""
     out = []
-    for i, r in enumerate(quality.reach(joints)):
+    for i, r in enumerate(model_runtime.reach(joints)):
         if r.implausible:
             out.append(
                 f"Seed {seeds[i]} looks broken: a joint gets {r.metres:.1f} m from the pelvis at "
@@ -98,9 +95,9 @@ def motion_joints(generator, settings, scene_fps: float) -> tuple[np.ndarray, fl
     # a motion played at motion_fps: generated at the model's rate, resampled as if it were
     fps = scene_fps * model_fps / src_fps
     motions = [
-        request.make_motion(
+        model_runtime.make_motion(
             generator,
-            request.MotionRequest.single(
+            model_runtime.MotionRequest.single(
                 label,
                 settings.frames,
                 seed=settings.seed + i,
@@ -168,9 +165,15 @@ def generate_sequence(
     scene_fps = scene.render.fps / scene.render.fps_base
     t0 = time.perf_counter()
     try:
-        req = request.MotionRequest(tuple(segments), seed=settings.seed, psi=settings.psi,
-                                    fps=scene_fps, variation=settings.variation, redraw=False)  # fmt: skip
-        m = request.make_motion(generator, req)
+        req = model_runtime.MotionRequest(
+            tuple(segments),
+            seed=settings.seed,
+            psi=settings.psi,
+            fps=scene_fps,
+            variation=settings.variation,
+            redraw=False,
+        )
+        m = model_runtime.make_motion(generator, req)
     except ValueError as exc:
         raise GenerationError(f"The model cannot make this sequence: {exc}") from None
     joints = np.asarray(m.joints, np.float64)

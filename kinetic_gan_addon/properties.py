@@ -18,9 +18,7 @@ from bpy.props import (
 )
 
 from . import mapping, runtime
-from .deps import submodule
-
-request = submodule("model_runtime.request")
+from .deps import model_runtime
 
 
 def _search_classes(self, context, edit_text):
@@ -88,7 +86,7 @@ class KINETIC_GAN_PG_settings(bpy.types.PropertyGroup):
     seed: IntProperty(name="Seed", min=0, default=0, description="Random seed of the motion")
     psi: FloatProperty(
         name="Truncation ψ",
-        default=request.DEFAULT_PSI,
+        default=model_runtime.DEFAULT_PSI,
         min=0.0,
         soft_max=1.0,
         max=2.0,

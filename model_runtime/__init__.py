@@ -3,9 +3,37 @@
 Only the training and torch-backend modules import torch; everything needed for inference runs on
 numpy alone. Imports inside this package are relative, so it also works as a subpackage of the
 built Blender extension.
+
+This front is what other packages use (the Blender add-on reaches nothing else): loading a
+generator, the motion request both the add-on and the batch renderer make, clip plausibility,
+class ids and the NTU ``.skeleton`` writer of the batch renderer.
 """
 
-from .api import CheckpointError, LoadedGenerator, load_generator
-from .compose import Sequence, compose
+from .api import CheckpointError, LoadedGenerator, load_generator, resolve_model_path
+from .classes import action_ids
+from .compose import MAX_FRAMES, Sequence, compose
+from .data.ntu_skeleton import body_from_xyz, camera_to_pixels, format_skeleton
+from .quality import reach
+from .request import DEFAULT_PSI, MotionRequest, check_frames, class_index, make_motion
+from .threads import single_threaded
 
-__all__ = ["CheckpointError", "LoadedGenerator", "Sequence", "compose", "load_generator"]
+__all__ = [
+    "DEFAULT_PSI",
+    "MAX_FRAMES",
+    "CheckpointError",
+    "LoadedGenerator",
+    "MotionRequest",
+    "Sequence",
+    "action_ids",
+    "body_from_xyz",
+    "camera_to_pixels",
+    "check_frames",
+    "class_index",
+    "compose",
+    "format_skeleton",
+    "load_generator",
+    "make_motion",
+    "reach",
+    "resolve_model_path",
+    "single_threaded",
+]

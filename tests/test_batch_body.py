@@ -11,7 +11,7 @@ REST = REF.rest().matrices
 LENGTHS = np.linalg.norm(REF.tails - REF.heads, axis=1)
 REST_J = pose.rest_joints(REF.names, REST, LENGTHS)
 DIRS = {b: REST[i, :3, 1] for i, b in enumerate(REF.names)}
-J = pose._skeleton.J
+J = rigs.J
 
 
 @pytest.fixture(scope="module")

@@ -19,9 +19,10 @@ from kinetic_gan_addon.batch import body, clipdata, plan, pose, worker  # noqa: 
 from kinetic_gan_addon.batch.cameras import project  # noqa: E402
 from kinetic_gan_addon.batch.spec import parse_spec  # noqa: E402
 from kinetic_gan_addon.batch.stage import BODY_COLORS, Stage, first_frame  # noqa: E402
+from kinetic_gan_addon.deps import rigs  # noqa: E402
 
 pytestmark = pytest.mark.bpy
-J = pose._skeleton.J
+J = rigs.J
 
 SPEC = """\
 [model]
@@ -142,7 +143,7 @@ def test_mesh_joints_project_onto_the_labels(staged):
     for t in range(len(joints)):
         stage.scene.frame_set(t + 1)
         v = _evaluated_vertices(stage.body)
-        mesh_j = np.array([coef[n] @ v[bands[n]] for n in pose._skeleton.NTU_JOINTS])
+        mesh_j = np.array([coef[n] @ v[bands[n]] for n in rigs.NTU_JOINTS])
         np.testing.assert_allclose(mesh_j, joints[t], atol=1e-3)  # metres (float32 vertices)
         uv, _, _ = project(mesh_j[None], view.K, view.extrinsic, *spec.resolution)
         worst = max(worst, float(np.abs(uv[0] - labels_2d[t]).max()))

@@ -24,7 +24,7 @@ from kinetic_gan_addon.batch import mp4, pose  # noqa: E402
 from kinetic_gan_addon.batch.plan import build_plan  # noqa: E402
 from kinetic_gan_addon.batch.spec import parse_spec  # noqa: E402
 from kinetic_gan_addon.compat import render as compat_render  # noqa: E402
-from kinetic_gan_addon.deps import model_runtime, submodule  # noqa: E402
+from kinetic_gan_addon.deps import model_runtime, rigs, submodule  # noqa: E402
 
 pytestmark = [pytest.mark.bpy, pytest.mark.slow]
 if not hasattr(model_runtime, "load_generator"):
@@ -291,7 +291,7 @@ def test_2d_joints_match_world_to_camera_view(setup, tmp_path):
         sc = stage.scene
         arm = stage.character
         w, h = spec.resolution
-        J = pose._skeleton.J
+        J = rigs.J
         checked = 0
         for c, cam_label in enumerate(labels["cameras"]):
             uv = np.load(clip / f"joints2d_C{cam_label['index']:03d}.npy")

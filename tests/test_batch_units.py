@@ -201,7 +201,7 @@ def test_mannequin_pose_puts_bones_on_joints():
     loc, quat, scale = pose.local_channels(rest.matrices, ref.parents, target)
     fk = pose.forward(rest.matrices, ref.parents, loc, quat, scale)
     np.testing.assert_allclose(fk, target, atol=1e-6)
-    J = pose._skeleton.J
+    J = rigs.J
     for i, bone in enumerate(ref.names):
         a, b, _ = pose.SEGMENTS[bone]
         np.testing.assert_allclose(fk[:, i, :3, 3], joints[:, J[a]], atol=1e-6)

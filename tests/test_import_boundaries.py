@@ -7,9 +7,12 @@ level and inside functions (``import_support``).
 - ``rigs/`` imports neither bpy nor torch, nor anything else of the project; ``model_runtime``
   never imports the add-on;
 - only training code and the optional torch backend import torch, and shipped code reaches the
-  torch backend only inside a function (the declaration is in ``tools/build_extension.py``).
+  torch backend only inside a function (the declaration is in ``tools/build_extension.py``);
+- the add-on reaches ``model_runtime`` and ``rigs`` only through ``deps.py`` and their fronts;
 """
 
+import ast
+import textwrap
 from pathlib import Path
 
 import pytest
@@ -105,7 +108,7 @@ def test_the_torch_rules_see_relative_imports(source, found):
 
 def test_addon_is_not_named_absolutely():
     """Extensions load as bl_ext.<repo>.<id>; the add-on never imports itself by name, and only
-    ``deps.py`` names ``model_runtime`` and ``rigs`` (their source-tree layout)."""
+    ``deps.py`` names ``model_runtime`` and ``rigs`` (their source-tree layout, fronts only)."""
     offenders = []
     for p in _py_files(build_extension.ADDON):
         for i in imports(p):
@@ -116,6 +119,83 @@ def test_addon_is_not_named_absolutely():
                 continue
             offenders.append(f"{_rel(p)}:{i.line} {i.name}")
     assert offenders == []
+
+
+def _front(package: str) -> set[str]:
+    """The names in ``__all__`` of ``package/__init__.py``, read from the source."""
+    tree = ast.parse((REPO / package / "__init__.py").read_text(encoding="utf-8"))
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(
+            isinstance(t, ast.Name) and t.id == "__all__" for t in node.targets
+        ):
+            return set(ast.literal_eval(node.value))
+    raise AssertionError(f"{package}/__init__.py has no __all__")
+
+
+def front_offenders(path: Path, source: str | None = None) -> list[str]:
+    """Where an add-on module reaches ``model_runtime`` / ``rigs`` other than as
+    ``from .deps import model_runtime, rigs`` and names of their fronts."""
+    rel = _rel(path)
+    if rel == "kinetic_gan_addon/deps.py":
+        return []
+    if source is None:
+        source = path.read_text(encoding="utf-8")
+    tree = ast.parse(source)
+    out = [
+        f"{rel}:{i.line} imports {i.name}"
+        for i in imports(path, source=source)
+        if i.name.split(".")[0] in LIBRARIES
+    ]
+    bound = {}  # local name -> package, from `from .deps import ...`
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.level and node.module == "deps":
+            for alias in node.names:
+                if alias.name == "submodule":
+                    out.append(f"{rel}:{node.lineno} uses deps.submodule")
+                elif alias.name in LIBRARIES:
+                    bound[alias.asname or alias.name] = alias.name
+    fronts = {name: _front(name) for name in set(bound.values())}
+    for node in ast.walk(tree):
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in bound
+            and node.attr not in fronts[bound[node.value.id]]
+        ):
+            out.append(f"{rel}:{node.lineno} {node.value.id}.{node.attr} is not in its front")
+    return out
+
+
+# Still to move to the fronts (names exported there: DEFAULT_PSI, MAX_FRAMES).
+FRONT_PENDING = ("kinetic_gan_addon/batch/spec.py",)
+
+
+def test_addon_uses_only_the_library_fronts():
+    offenders = [
+        o
+        for p in _py_files(build_extension.ADDON)
+        if _rel(p) not in FRONT_PENDING
+        for o in front_offenders(p)
+    ]
+    assert offenders == []
+
+
+def test_front_rule_sees_submodules_and_deep_names():
+    source = textwrap.dedent(
+        """\
+        from .deps import model_runtime, rigs, submodule
+        from ..rigs import linalg
+        model_runtime.load_generator, rigs.retarget
+        model_runtime.request, rigs.skeleton
+        """
+    )
+    found = front_offenders(REPO / "kinetic_gan_addon" / "batch" / "probe.py", source)
+    assert [f.split(" ", 1)[1] for f in found] == [
+        "imports rigs.linalg",
+        "uses deps.submodule",
+        "model_runtime.request is not in its front",
+        "rigs.skeleton is not in its front",
+    ]
 
 
 def test_every_project_module_is_read():

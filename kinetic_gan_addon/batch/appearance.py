@@ -23,10 +23,10 @@ import hashlib
 
 import numpy as np
 
-from ..deps import submodule
+from ..deps import rigs
 from .body import Body
 
-J = submodule("rigs.skeleton").J
+J = rigs.J
 
 MONK_SKIN_TONES = (
     "f6ede4", "f3e7db", "f7ead0", "eadaba", "d7bd96", "a07e56", "825c43", "604134", "3a312a",

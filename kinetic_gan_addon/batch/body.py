@@ -29,11 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..deps import submodule
+from ..deps import rigs
 from . import pose as _pose
 
-_skeleton = submodule("rigs.skeleton")
-J = _skeleton.J
+J = rigs.J
 
 # Documented ranges of the drawn shape (multipliers of the base body unless stated). Base body:
 # a 1.75 m adult of average build; the factors span roughly the 5th to 95th percentile of adult

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..deps import submodule
+from ..deps import model_runtime
 from . import files
 from .cameras import look_at, opencv_to_kinect, project, to_camera
 from .motion import ModelInfo
@@ -19,7 +19,6 @@ from .spec import Spec
 
 LABELS_VERSION = 1
 SPINE_BASE = 0
-quality = submodule("model_runtime.quality")
 
 
 @dataclass(frozen=True)
@@ -118,22 +117,21 @@ def skeleton_text(
     ``pixels = "kinect"``: those of the horizontally mirrored image a Kinect delivers, as in real
     NTU files (``W − 1 − u``; x grows with colorX); ``"video"``: ``uv``, the pixels of this
     render's video."""
-    ntu = submodule("model_runtime.data.ntu_skeleton")
     kinect = opencv_to_kinect(to_camera(joints, view.extrinsic))
     if pixels == "kinect":
-        px = ntu.camera_to_pixels(kinect, view.K)
+        px = model_runtime.camera_to_pixels(kinect, view.K)
     elif pixels == "video":
         px = np.asarray(uv, dtype=np.float64)
     else:
         raise ValueError(f"{path}: pixels must be 'kinect' or 'video', got {pixels!r}")
     frames = []
     for t in range(len(joints)):
-        body = ntu.body_from_xyz(kinect[t], body_id=1)
+        body = model_runtime.body_from_xyz(kinect[t], body_id=1)
         body.joints[:, 3:5] = px[t]
         body.joints[:, 5:7] = px[t]
         body.joints[:, 11] = np.where(in_frame[t], 2.0, 0.0)
         frames.append([body])
-    return ntu.format_skeleton(frames, path)
+    return model_runtime.format_skeleton(frames, path)
 
 
 def write_clip_data(
@@ -153,7 +151,7 @@ def write_clip_data(
     w, h = spec.resolution
     names = []
     lab = labels(item, spec, info, views, character, engine)
-    (reach,) = quality.reach(joints)
+    (reach,) = model_runtime.reach(joints)
     lab["plausibility"] = {
         "max_reach_m": round(reach.metres, 4),  # farthest joint from the pelvis (SpineBase)
         "frame": reach.frame,

@@ -5,11 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..deps import model_runtime, submodule
+from ..deps import model_runtime
 from .spec import Spec, SpecError
-
-request = submodule("model_runtime.request")
-threads = submodule("model_runtime.threads")
 
 
 @dataclass(frozen=True)
@@ -42,9 +39,8 @@ def load(spec: Spec):
 
 def model_file(spec: Spec) -> Path:
     """The model file the spec names (``"default"``: the bundled one)."""
-    api = submodule("model_runtime.api")
     return Path(
-        api.resolve_model_path(
+        model_runtime.resolve_model_path(
             spec.model if spec.model == "default" else spec.resolved_path(spec.model)
         )
     )
@@ -54,7 +50,7 @@ def check_length(spec: Spec, info: ModelInfo) -> None:
     """The spec's frames must be a length ``request.MotionRequest`` accepts (any length up to
     ``compose.MAX_FRAMES``: longer than the model's T, the motion is chained windows)."""
     try:
-        request.check_frames(spec.frames, "motion.frames")
+        model_runtime.check_frames(spec.frames, "motion.frames")
     except ValueError as exc:
         raise SpecError(f"{spec.path}: {exc}") from None
 
@@ -76,7 +72,7 @@ def plausible_clip_joints(
     worker. ``segments``: ``(class id, frames)`` of an untrimmed clip (then ``class_id`` and
     ``frames`` are its first class and its length)."""
     segs = tuple((int(c), int(n)) for c, n in segments) or ((int(class_id), int(frames)),)
-    req = request.MotionRequest(segs, seed=seed, psi=psi, fps=fps, redraw=redraw)
-    with threads.single_threaded():
-        m = request.make_motion(g, req)
+    req = model_runtime.MotionRequest(segs, seed=seed, psi=psi, fps=fps, redraw=redraw)
+    with model_runtime.single_threaded():
+        m = model_runtime.make_motion(g, req)
     return Drawn(np.asarray(m.joints, np.float64), m.seed, m.redraws)

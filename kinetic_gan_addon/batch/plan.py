@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..deps import submodule
+from ..deps import model_runtime
 from .cameras import intrinsics
 from .spec import Spec, SpecError
 
@@ -92,7 +92,7 @@ def action_ids(spec: Spec, class_names: list[str]) -> list[int]:
         return list(range(1, len(class_names) + 1))
     explicit = None if spec.action_ids == "ntu" else dict(spec.action_ids)
     try:
-        return submodule("model_runtime.classes").action_ids(list(class_names), explicit)
+        return model_runtime.action_ids(list(class_names), explicit)
     except ValueError as exc:
         raise SpecError(f"{spec.path}: dataset.action_ids: {exc}") from None
 

@@ -15,10 +15,7 @@ Blender's pose rule for bones that inherit rotation and scale is
 
 import numpy as np
 
-from ..deps import submodule
-
-_linalg = submodule("rigs.linalg")
-_skeleton = submodule("rigs.skeleton")
+from ..deps import rigs
 
 # bone: (head joint, tail joint, twist reference (from, to) or None)
 _SIDE = {}
@@ -51,17 +48,15 @@ SEGMENTS = {
 def rest_joints(bone_names, rest: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     """(25, 3) NTU joint positions of the rig at rest (armature space), read off its bones."""
     index = {n: i for i, n in enumerate(bone_names)}
-    joints = np.full((len(_skeleton.NTU_JOINTS), 3), np.nan)
+    joints = np.full((len(rigs.NTU_JOINTS), 3), np.nan)
     for bone, (a, b, _) in SEGMENTS.items():
         if bone == "Pelvis":  # its tail is not on a joint
             continue
         i = index[bone]
-        joints[_skeleton.J[a]] = rest[i, :3, 3]
-        joints[_skeleton.J[b]] = rest[i, :3, 3] + rest[i, :3, 1] * lengths[i]
+        joints[rigs.J[a]] = rest[i, :3, 3]
+        joints[rigs.J[b]] = rest[i, :3, 3] + rest[i, :3, 1] * lengths[i]
     if np.isnan(joints).any():
-        missing = [
-            n for n, j in zip(_skeleton.NTU_JOINTS, joints, strict=True) if np.isnan(j).any()
-        ]
+        missing = [n for n, j in zip(rigs.NTU_JOINTS, joints, strict=True) if np.isnan(j).any()]
         raise ValueError(f"the rig does not place joints {missing}")
     return joints
 
@@ -106,7 +101,7 @@ def target_pose(
     n_t = joints.shape[0]
     pose = np.zeros((n_t, len(bone_names), 4, 4))
     pose[:, :, 3, 3] = 1.0
-    J = _skeleton.J
+    J = rigs.J
     for i, bone in enumerate(bone_names):
         a, b, ref = SEGMENTS[bone]
         d_rest = rest_j[J[b]] - rest_j[J[a]]
@@ -141,8 +136,8 @@ def local_channels(rest: np.ndarray, parents, pose: np.ndarray):
         s = np.cbrt(np.linalg.det(basis[:, :3, :3]))
         loc[:, b] = basis[:, :3, 3]
         scale[:, b] = s
-        quat[:, b] = _linalg.matrix_to_quat(basis[:, :3, :3] / s[:, None, None])
-    return loc, _linalg.continuous_quats(quat), scale
+        quat[:, b] = rigs.matrix_to_quat(basis[:, :3, :3] / s[:, None, None])
+    return loc, rigs.continuous_quats(quat), scale
 
 
 def forward(rest: np.ndarray, parents, loc, quat, scale) -> np.ndarray:
@@ -151,7 +146,7 @@ def forward(rest: np.ndarray, parents, loc, quat, scale) -> np.ndarray:
     out = np.zeros((n_t, n_b, 4, 4))
     for b in range(n_b):
         basis = np.zeros((n_t, 4, 4))
-        basis[:, :3, :3] = _linalg.quat_to_matrix(quat[:, b]) * scale[:, b, None, None]
+        basis[:, :3, :3] = rigs.quat_to_matrix(quat[:, b]) * scale[:, b, None, None]
         basis[:, :3, 3] = loc[:, b]
         basis[:, 3, 3] = 1.0
         p = parents[b]
