@@ -1,16 +1,8 @@
 """Bake to another rig, foot lock, the mapping editor and BVH export through real operators."""
-# ruff: noqa: F811  (the shared fixtures are imported from test_addon_generate)
 
 import numpy as np
 import pytest
-from test_addon_generate import (  # noqa: F401
-    _assert_keys_equal,
-    _metarig,
-    _reference,
-    addon,
-    model_path,
-    rigify,
-)
+from addon_support import assert_keys_equal, metarig, reference
 
 pytestmark = pytest.mark.bpy
 
@@ -45,7 +37,7 @@ def test_bake_to_selected_rig_and_foot_lock(addon, rigify):
     bpy = addon
     joints = _sliding_stance()
     src = _source_with_motion(bpy, joints)
-    target = _metarig(bpy)
+    target = metarig(bpy)
     assert state.bake_source(bpy.context, target) == src
     s = bpy.context.scene.kinetic_gan
     keys, reports = {}, {}
@@ -56,7 +48,7 @@ def test_bake_to_selected_rig_and_foot_lock(addon, rigify):
         assert action.name.startswith("KGAN_test_s0")
         preset = mapping.resolve(bpy.context, target).preset
         res = rigs.retarget(joints, bridge.rig_rest(target), preset, foot_lock=lock, fps=24.0)
-        _assert_keys_equal(target, res)
+        assert_keys_equal(target, res)
         keys[lock], reports[lock] = res.rotations, res.report
         back, _ = bridge.load_motion(action)
         assert np.allclose(back, joints, atol=1e-6)
@@ -69,7 +61,7 @@ def test_detect_edit_and_save_preset(addon, tmp_path):
     from kinetic_gan_addon.deps import rigs
 
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     bpy.context.preferences.addons["kinetic_gan_addon"].preferences.presets_folder = str(tmp_path)
     assert bpy.ops.kinetic_gan.detect_mapping() == {"FINISHED"}
     s = bpy.context.scene.kinetic_gan
@@ -93,7 +85,7 @@ def test_bvh_export_reimports_to_the_same_joints(addon, tmp_path):
     from kinetic_gan_addon import bridge
 
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     rig.location = (0.0, 0.0, 0.0)
     bpy.ops.kinetic_gan.generate_action()
     start, end = (int(f) for f in rig.animation_data.action.frame_range)
@@ -129,7 +121,7 @@ def test_bvh_export_of_a_moved_and_turned_rig_keeps_world_positions(addon, tmp_p
     from kinetic_gan_addon import bridge
 
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     rig.location = (0.0, 0.0, 0.0)
     bpy.ops.kinetic_gan.generate_action()
     start, end = (int(f) for f in rig.animation_data.action.frame_range)

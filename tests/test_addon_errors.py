@@ -1,4 +1,3 @@
-# ruff: noqa: F811  (the shared fixtures are imported from test_addon_generate)
 """Every user error of the operators cancels with a message that says what to do.
 
 An operator that reports an error makes ``bpy.ops`` raise ``RuntimeError`` carrying the message;
@@ -6,7 +5,7 @@ each test also checks that nothing was created.
 """
 
 import pytest
-from test_addon_generate import _metarig, _reference, addon, model_path, rigify  # noqa: F401
+from addon_support import metarig, reference
 
 pytestmark = pytest.mark.bpy
 
@@ -27,14 +26,14 @@ def test_no_armature(addon):
 
 def test_mapping_missing_bones(addon, rigify):
     bpy = addon
-    _metarig(bpy)
+    metarig(bpy)
     bpy.context.scene.kinetic_gan.preset = "ntu25"
     _generate_fails(bpy, r"bones not in the rig: Pelvis.*fix the mapping or choose another preset")
 
 
 def test_edited_mapping_with_a_missing_bone(addon):
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     bpy.ops.kinetic_gan.detect_mapping()
     s = bpy.context.scene.kinetic_gan
     assert s.mapping_object == rig and len(s.mapping) > 0
@@ -44,7 +43,7 @@ def test_edited_mapping_with_a_missing_bone(addon):
 
 def test_unknown_preset(addon):
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     bpy.context.scene.kinetic_gan.preset = "no_such_preset"
     _generate_fails(bpy, "no preset 'no_such_preset'.*choose another preset")
 
@@ -58,7 +57,7 @@ def test_unknown_preset(addon):
 )
 def test_unreadable_model(addon, tmp_path, content, match):
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     path = tmp_path / "broken.safetensors"
     if content is not None:
         path.write_bytes(content)
@@ -68,7 +67,7 @@ def test_unreadable_model(addon, tmp_path, content, match):
 
 def test_not_a_checkpoint_file(addon, tmp_path):
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     path = tmp_path / "notes.txt"
     path.write_text("hello")
     bpy.context.scene.kinetic_gan.model_path = str(path)
@@ -77,28 +76,28 @@ def test_not_a_checkpoint_file(addon, tmp_path):
 
 def test_no_file_chosen(addon):
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     bpy.context.scene.kinetic_gan.model_path = ""
     _generate_fails(bpy, "No checkpoint file chosen")
 
 
 def test_models_folder_not_set(addon):
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     bpy.context.scene.kinetic_gan.model_source = "LIBRARY"
     _generate_fails(bpy, "set the folder in the add-on's preferences")
 
 
 def test_bad_action_class(addon):
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     bpy.context.scene.kinetic_gan.action_class = "fly"
     _generate_fails(bpy, "no action class 'fly'.*'walk'")
 
 
 def test_no_action_class_starts_with_walk(addon):
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     bpy.context.scene.kinetic_gan.action_class = ""
     assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
     assert bpy.context.scene.kinetic_gan.action_class == "walk"
@@ -107,14 +106,14 @@ def test_no_action_class_starts_with_walk(addon):
 
 def test_bake_without_motion(addon):
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     with pytest.raises(RuntimeError, match="No generated motion to bake"):
         bpy.ops.kinetic_gan.bake_to_selected()
 
 
 def test_export_without_action(addon, tmp_path):
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     with pytest.raises(RuntimeError, match="has no action: generate one first"):
         bpy.ops.kinetic_gan.export_bvh(filepath=str(tmp_path / "x.bvh"))
     assert not (tmp_path / "x.bvh").exists()
@@ -122,7 +121,7 @@ def test_export_without_action(addon, tmp_path):
 
 def test_save_preset_errors(addon, tmp_path):
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     with pytest.raises(RuntimeError, match="press 'Detect Mapping' first"):
         bpy.ops.kinetic_gan.save_preset(name="mine")
     bpy.ops.kinetic_gan.detect_mapping()
@@ -132,7 +131,7 @@ def test_save_preset_errors(addon, tmp_path):
 
 def test_edit_mode(addon):
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     bpy.ops.object.mode_set(mode="EDIT")
     try:
         _generate_fails(bpy, "in Edit Mode: switch to Object or Pose Mode")
@@ -145,7 +144,7 @@ def test_authors_checkpoint_reads_but_cannot_place_motion(addon, fixture_dir):
     from kinetic_gan_addon import state
 
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     s = bpy.context.scene.kinetic_gan
     s.model_path = str(fixture_dir / "ntu60_mlp4_t64.pth")
     s.frames = 64
@@ -158,7 +157,7 @@ def test_authors_checkpoint_reads_but_cannot_place_motion(addon, fixture_dir):
 
 def test_export_into_a_missing_folder(addon, tmp_path):
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     bpy.ops.kinetic_gan.generate_action()
     target = tmp_path / "no" / "such" / "x.bvh"
     with pytest.raises(RuntimeError, match="choose an existing, writable folder"):

@@ -11,10 +11,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from addon_support import (
+    CHILD_ENV,
+    assert_keys_equal,
+    curves,
+    isolate_rigify,
+    metarig,
+    reference,
+    tiny_model,
+)
 
 pytestmark = pytest.mark.bpy
 
-CLASSES = ["walk", "run", "wave"]
 REPO = Path(__file__).resolve().parents[1]
 # bpy 4.5 deadlocks at interpreter exit (a condition variable of its delayed-close thread) once
 # a process has imported both Rigify and torch, in either order. In 4.x the tests that need
@@ -26,72 +34,6 @@ RIGIFY_TESTS = [
     "tests/test_addon_errors.py::test_mapping_missing_bones",
     "tests/test_addon_bake_bvh.py::test_bake_to_selected_rig_and_foot_lock",
 ]
-CHILD_ENV = "KINETIC_GAN_RIGIFY_CHILD"
-
-
-def _isolate_rigify() -> bool:
-    bpy = pytest.importorskip("bpy")
-    return bpy.app.version < (5, 0, 0) and os.environ.get(CHILD_ENV) != "1"
-
-
-@pytest.fixture(scope="session")
-def model_path(tmp_path_factory):
-    return tiny_model(tmp_path_factory.mktemp("models") / "tiny.safetensors")
-
-
-def tiny_model(path, norm_min=(-0.4, -0.4, 0.0), norm_max=(0.4, 0.4, 1.8)):
-    """A random-weight generator file; its output spans the ``norm_min..norm_max`` box (m)."""
-    from model_support import random_generator
-
-    return random_generator(
-        path, CLASSES, (32, 16, 16, 8, 8), norm_min, norm_max, fps=30.0, dataset="test"
-    )
-
-
-@pytest.fixture
-def addon(bpy_factory, model_path):
-    """The add-on enabled by name (so its preferences exist), numpy backend, the tiny model."""
-    import addon_utils
-
-    from kinetic_gan_addon import runtime
-
-    addon_utils.enable("kinetic_gan_addon", default_set=True, handle_error=None)
-    try:
-        prefs = bpy_factory.context.preferences.addons["kinetic_gan_addon"].preferences
-        prefs.backend = "numpy"
-        s = bpy_factory.context.scene.kinetic_gan
-        s.model_source = "FILE"
-        s.model_path = str(model_path)
-        s.action_class = "walk"
-        s.seed = 42
-        s.frames = 32
-        yield bpy_factory
-    finally:
-        runtime.clear_cache()
-        addon_utils.disable("kinetic_gan_addon", default_set=True)
-
-
-@pytest.fixture
-def rigify(bpy_factory):
-    if _isolate_rigify():
-        pytest.skip("runs in a fresh process: see test_rigify_tests_in_a_fresh_process")
-    import addon_utils
-
-    addon_utils.enable("rigify", default_set=True)
-    try:
-        yield
-    finally:
-        addon_utils.disable("rigify", default_set=True)
-
-
-def _reference(bpy):
-    bpy.ops.kinetic_gan.add_reference_rig()
-    return bpy.context.active_object
-
-
-def _metarig(bpy):
-    bpy.ops.object.armature_human_metarig_add()
-    return bpy.context.active_object
 
 
 def _expected(bpy, rig, preset):
@@ -119,31 +61,9 @@ def _expected(bpy, rig, preset):
     return joints, res
 
 
-def _curves(rig, action=None):
-    from kinetic_gan_addon import bridge
-    from kinetic_gan_addon.compat import actions
-
-    return bridge.curve_values(actions.action_fcurves(rig, action))
-
-
-def _assert_keys_equal(rig, res, action=None):
-    from kinetic_gan_addon import bridge
-
-    values = _curves(rig, action)
-    assert len(values) == 4 * len(res.bones) + 3
-    for b, bone in enumerate(res.bones):
-        for i in range(4):
-            co = values[(bridge.bone_path(bone, "rotation_quaternion"), i)]
-            assert np.isfinite(co).all()
-            assert np.allclose(co[:, 1], res.rotations[:, b, i], atol=1e-6)
-    for i in range(3):
-        co = values[(bridge.bone_path(res.root_bone, "location"), i)]
-        assert np.allclose(co[:, 1], res.root_location[:, i], atol=1e-5)
-
-
 def test_generate_on_reference_rig(addon):
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
     action = rig.animation_data.action
     assert action.name == "KGAN_walk_s42"
@@ -152,13 +72,13 @@ def test_generate_on_reference_rig(addon):
     assert bpy.context.scene.frame_end == 32
     _, (res,) = _expected(bpy, rig, "ntu25")
     assert sorted(res.bones) == sorted(b.name for b in rig.data.bones)
-    _assert_keys_equal(rig, res)
+    assert_keys_equal(rig, res)
     assert "KGAN_walk_s42" in bpy.context.scene.kinetic_gan.last_report
 
 
 def test_generate_on_rigify_metarig(addon, rigify):
     bpy = addon
-    rig = _metarig(bpy)
+    rig = metarig(bpy)
     assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
     from kinetic_gan_addon import mapping
 
@@ -167,12 +87,12 @@ def test_generate_on_rigify_metarig(addon, rigify):
     _, (res,) = _expected(bpy, rig, choice.preset)
     assert rig.animation_data.action.name == "KGAN_walk_s42"
     assert tuple(rig.animation_data.action.frame_range) == (1.0, 32.0)
-    _assert_keys_equal(rig, res)
+    assert_keys_equal(rig, res)
 
 
 def test_running_twice_makes_a_second_action(addon):
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     bpy.ops.kinetic_gan.generate_action()
     first = rig.animation_data.action
     bpy.ops.kinetic_gan.generate_action()
@@ -183,7 +103,7 @@ def test_running_twice_makes_a_second_action(addon):
 
 def test_undo_restores_the_previous_action(addon):
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     bpy.context.scene.kinetic_gan.seed = 1
     bpy.ops.kinetic_gan.generate_action()
     bpy.ops.ed.undo_push(message="before")
@@ -200,7 +120,7 @@ def test_undo_restores_the_previous_action(addon):
 
 def test_variants_make_one_action_each(addon):
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     s = bpy.context.scene.kinetic_gan
     s.variants = 3
     s.push_to_nla = True
@@ -211,7 +131,7 @@ def test_variants_make_one_action_each(addon):
     assert [t.strips[0].action.name for t in rig.animation_data.nla_tracks] == names
     _, results = _expected(bpy, rig, "ntu25")
     for name, res in zip(names, results, strict=True):
-        _assert_keys_equal(rig, res, bpy.data.actions[name])
+        assert_keys_equal(rig, res, bpy.data.actions[name])
     assert not np.allclose(results[0].rotations, results[1].rotations)
 
 
@@ -219,7 +139,7 @@ def test_in_place_keeps_the_root_over_one_spot(addon):
     from kinetic_gan_addon import bridge
 
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     s = bpy.context.scene.kinetic_gan
     path = bridge.bone_path("Pelvis", "location")
     runs = {}
@@ -227,10 +147,10 @@ def test_in_place_keeps_the_root_over_one_spot(addon):
         # each run's keys equal the solver's output for that run's options
         s.in_place, s.foot_lock = in_place, foot_lock
         bpy.ops.kinetic_gan.generate_action()
-        values = _curves(rig)
+        values = curves(rig)
         runs[in_place, foot_lock] = np.stack([values[(path, i)][:, 1] for i in range(3)], -1)
         _, (res,) = _expected(bpy, rig, "ntu25")
-        _assert_keys_equal(rig, res)
+        assert_keys_equal(rig, res)
     # in place: the root's armature-space horizontal position stays put (Pelvis points up, so
     # its local X and Z are horizontal)
     rest = rig.data.bones["Pelvis"].matrix_local.to_3x3()
@@ -241,7 +161,7 @@ def test_in_place_keeps_the_root_over_one_spot(addon):
 
 
 def test_rigify_tests_in_a_fresh_process():
-    if not _isolate_rigify():
+    if not isolate_rigify():
         pytest.skip("Rigify tests run in this process")
     proc = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *RIGIFY_TESTS],
@@ -258,7 +178,7 @@ def test_rigify_tests_in_a_fresh_process():
 def test_generate_with_the_mannequin_selected(addon):
     """Clicking the mannequin mesh selects it; its armature is the target."""
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     mesh = next(o for o in bpy.data.objects if o.type == "MESH")
     bpy.context.view_layer.objects.active = mesh
     assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
@@ -271,7 +191,7 @@ def test_face_rig_turns_the_motion_to_the_rigs_front(addon):
     from kinetic_gan_addon.deps import rigs
 
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     rig.rotation_euler = (0.0, 0.0, 0.6)  # the rig's front is now -Y turned by 0.6 rad
     bpy.context.view_layer.update()
     s = bpy.context.scene.kinetic_gan
@@ -297,7 +217,7 @@ def test_face_rig_turns_the_motion_to_the_rigs_front(addon):
 
 def test_implausible_motion_is_kept_with_a_warning(addon, tmp_path):
     bpy = addon
-    rig = _reference(bpy)
+    rig = reference(bpy)
     s = bpy.context.scene.kinetic_gan
     assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
     assert "looks broken" not in s.last_report  # the tiny model stays inside a 0.8 m box

@@ -1,8 +1,7 @@
 """Registration, preferences, and the logic behind the panel (every state it shows)."""
-# ruff: noqa: F811  (the shared fixtures are imported from test_addon_generate)
 
 import pytest
-from test_addon_generate import _metarig, _reference, addon, model_path, rigify  # noqa: F401
+from addon_support import metarig, reference
 
 pytestmark = pytest.mark.bpy
 
@@ -77,7 +76,7 @@ def test_state_no_armature(addon):
 def test_state_valid_mapping_on_reference_rig(addon):
     from kinetic_gan_addon import state
 
-    rig = _reference(addon)
+    rig = reference(addon)
     st = state.panel_state(addon.context)
     assert st.target == state.MAPPED and st.is_reference and st.armature_name == rig.name
     assert st.mapping_label == "ntu25" and st.confidence == 1.0
@@ -88,7 +87,7 @@ def test_state_valid_mapping_on_reference_rig(addon):
 def test_state_valid_mapping_detected_on_metarig(addon, rigify):
     from kinetic_gan_addon import state
 
-    _metarig(addon)
+    metarig(addon)
     st = state.panel_state(addon.context)
     assert st.target == state.MAPPED and not st.is_reference
     assert st.mapping_label.endswith("(detected)") and st.confidence >= 0.5
@@ -112,7 +111,7 @@ def test_state_unreadable_model(addon, tmp_path):
     from kinetic_gan_addon import state
 
     bpy = addon
-    _reference(bpy)
+    reference(bpy)
     bad = tmp_path / "bad.safetensors"
     bad.write_bytes(b"\0" * 16)
     bpy.context.scene.kinetic_gan.model_path = str(bad)
@@ -125,7 +124,7 @@ def test_state_unreadable_model(addon, tmp_path):
 def test_state_unknown_class(addon):
     from kinetic_gan_addon import state
 
-    _reference(addon)
+    reference(addon)
     addon.context.scene.kinetic_gan.action_class = "fly"
     st = state.panel_state(addon.context)
     assert not st.can_generate and any("'fly'" in m for m in st.messages)
@@ -198,9 +197,7 @@ def _check_device_preference(bpy, stored):
     s = bpy.context.scene.kinetic_gan
     stored.backend, stored.device = "numpy", "cuda"
     assert runtime.generator_for(s).backend == "numpy"  # numpy runs on the CPU, device unused
-    if not runtime.torch_available():
-        return
-    import torch
+    torch = pytest.importorskip("torch", reason="the torch backend needs torch")
 
     stored.backend, stored.device = "torch", "cpu"
     g = runtime.generator_for(s)
@@ -209,6 +206,6 @@ def _check_device_preference(bpy, stored):
     if torch.cuda.is_available():
         assert runtime.generator_for(s).device == "cuda"
     else:
-        _reference(bpy)
+        reference(bpy)
         with pytest.raises(RuntimeError, match="no usable CUDA GPU"):
             bpy.ops.kinetic_gan.generate_action()

@@ -91,7 +91,7 @@ def test_build_refuses_an_absurd_clip(tmp_path):
 def test_trainer_stops_on_a_non_finite_loss_and_keeps_the_checkpoint(tmp_path):
     pytest.importorskip("torch")
     import torch
-    from test_train import opts
+    from train_support import opts
 
     from model_runtime.train import Trainer
     from model_runtime.train.loop import NON_FINITE

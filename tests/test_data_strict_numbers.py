@@ -6,7 +6,7 @@ import stat
 
 import numpy as np
 import pytest
-from test_fuzz_inputs import BVH
+from bvh_support import BVH
 
 from model_runtime.data import ntu_skeleton as ns
 from model_runtime.data.bvh import read_bvh

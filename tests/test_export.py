@@ -1,6 +1,5 @@
 """Export a trained run to our checkpoint format and load it back with both backends."""
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +12,7 @@ DEFAULT = REPO / "models" / "cmu_default.safetensors"
 @pytest.fixture
 def tiny_run(tmp_path):
     pytest.importorskip("torch")
-    sys.path.insert(0, str(Path(__file__).parent))
-    from test_train import opts
+    from train_support import opts
 
     from model_runtime.train import Trainer
 
@@ -65,8 +63,7 @@ def test_export_load_generate_round_trip_both_backends(tiny_run, tmp_path):
 
 def test_export_refuses_a_baseline_run(tmp_path):
     pytest.importorskip("torch")
-    sys.path.insert(0, str(Path(__file__).parent))
-    from test_train import opts
+    from train_support import opts
 
     from model_runtime.export import export_generator
     from model_runtime.train import Trainer

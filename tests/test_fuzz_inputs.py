@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from batch_support import MINIMAL, random_model
+from bvh_support import BVH
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -32,30 +33,6 @@ FUZZ = settings(
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
     database=None,
 )
-
-BVH = """\
-HIERARCHY
-ROOT Hips
-{
-  OFFSET 0.0 0.0 0.0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Spine
-  {
-    OFFSET 0.0 10.0 0.0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    End Site
-    {
-      OFFSET 0.0 5.0 0.0
-    }
-  }
-}
-MOTION
-Frames: 3
-Frame Time: 0.0333333
-0.0 90.0 0.0 0.0 0.0 0.0 10.0 0.0 0.0
-1.0 90.5 0.0 1.0 2.0 3.0 11.0 0.0 0.0
-2.0 91.0 0.0 2.0 4.0 6.0 12.0 0.0 0.0
-"""
 
 # one mutation: (kind, position as a fraction of the length, a byte or a string)
 EDIT = st.tuples(

@@ -9,6 +9,7 @@ level and inside functions (``import_support``).
 - only training code and the optional torch backend import torch, and shipped code reaches the
   torch backend only inside a function (the declaration is in ``tools/build_extension.py``);
 - the add-on reaches ``model_runtime`` and ``rigs`` only through ``deps.py`` and their fronts;
+- no test module imports another one (shared helpers live in ``conftest.py`` / ``*_support.py``).
 """
 
 import ast
@@ -196,6 +197,18 @@ def test_front_rule_sees_submodules_and_deep_names():
         "model_runtime.request is not in its front",
         "rigs.skeleton is not in its front",
     ]
+
+
+def test_no_test_module_imports_another():
+    """Shared fixtures live in conftest.py, shared helpers in ``*_support.py`` modules."""
+    tests = REPO / "tests"
+    offenders = [
+        f"{p.relative_to(tests).as_posix()}:{i.line} imports {i.name}"
+        for p in sorted(tests.rglob("*.py"))
+        for i in imports(p, root=tests)
+        if any(part.startswith("test_") for part in i.name.split("."))
+    ]
+    assert offenders == []
 
 
 def test_every_project_module_is_read():

@@ -1,7 +1,6 @@
 """The ST-GCN feature classifier and the evaluation command (torch)."""
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,10 +10,9 @@ torch = pytest.importorskip("torch")
 
 
 def test_classifier_learns_separable_classes_and_round_trips(tmp_path):
-    from model_runtime.metrics.classifier import load_classifier, save_classifier, train_classifier
+    from train_support import tiny_dataset
 
-    sys.path.insert(0, str(Path(__file__).parent))
-    from test_train import tiny_dataset
+    from model_runtime.metrics.classifier import load_classifier, save_classifier, train_classifier
 
     d = np.load(tiny_dataset(tmp_path / "tiny.npz", n=64))
     tr = d["split"] == "train"
@@ -29,12 +27,11 @@ def test_classifier_learns_separable_classes_and_round_trips(tmp_path):
 
 
 def test_evaluate_command_rows_and_json(tmp_path):
+    from train_support import opts
+
     from model_runtime.evaluate import main
     from model_runtime.export import export_generator
     from model_runtime.train import Trainer
-
-    sys.path.insert(0, str(Path(__file__).parent))
-    from test_train import opts
 
     o = opts(tmp_path, steps=4)
     Trainer(o, log=lambda *_: None).run(progress=False)
@@ -77,10 +74,9 @@ def test_classifier_uses_the_skeleton_partitions():
 
 
 def test_cached_classifier_is_reused_only_for_the_same_train_split(tmp_path):
-    from model_runtime.evaluate import get_classifier, load_npz
+    from train_support import tiny_dataset
 
-    sys.path.insert(0, str(Path(__file__).parent))
-    from test_train import tiny_dataset
+    from model_runtime.evaluate import get_classifier, load_npz
 
     data = load_npz(tiny_dataset(tmp_path / "tiny.npz", n=32))
     data["path"] = str(tmp_path / "tiny.npz")

@@ -9,7 +9,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from test_train import opts  # noqa: E402
+from train_support import opts  # noqa: E402
 
 from model_runtime.skeletons import NTU25  # noqa: E402
 from model_runtime.train import Trainer, TrainOptions  # noqa: E402
