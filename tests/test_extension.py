@@ -29,6 +29,9 @@ def test_zip_layout(built_zip):
     # Training code and tests stay out of the extension; no pickled or cached files.
     assert not any(n.startswith(("model_runtime/train", "tests/")) for n in names)
     assert not any(n.endswith(".pyc") for n in names)
+    # Exactly the declared files (test_extension_contents checks the declaration itself).
+    declared = {rel for _, rel in build_extension.shipped_files()}
+    assert names == declared | build_extension.extras()
 
 
 def test_manifest_error_fails_build(tmp_path, monkeypatch):

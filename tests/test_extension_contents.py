@@ -52,11 +52,8 @@ def test_the_torch_backend_ships_with_what_it_needs():
 
 def test_stage_copies_the_declared_files(staged):
     on_disk = {p.relative_to(staged).as_posix() for p in staged.rglob("*") if p.is_file()}
-    assert on_disk == set(_shipped_names()) | {
-        "blender_manifest.toml",
-        "LICENSE",
-        "models/cmu_default.safetensors",
-    }
+    assert on_disk == set(_shipped_names()) | build_extension.extras()
+    assert "models/cmu_default.safetensors" in on_disk
 
 
 CHECK = r"""

@@ -89,6 +89,18 @@ def shipped_files() -> list[tuple[Path, str]]:
     return out
 
 
+def shipped_models() -> list[Path]:
+    """The bundled weights that ship under ``models/`` (not the training states)."""
+    return [
+        w for w in sorted((REPO / "models").glob("*.safetensors")) if "train_state" not in w.name
+    ]
+
+
+def extras() -> set[str]:
+    """The zip's files besides :func:`shipped_files`: manifest, licence, weights."""
+    return {"blender_manifest.toml", "LICENSE", *(f"models/{w.name}" for w in shipped_models())}
+
+
 def find_blender_ext_cli() -> Path:
     """Locate ``bl_pkg/cli/blender_ext.py`` inside the installed ``bpy`` wheel."""
     spec = importlib.util.find_spec("bpy")
@@ -112,9 +124,8 @@ def stage(dest: Path) -> Path:
     shutil.copy2(REPO / "LICENSE", dest / "LICENSE")
     models = dest / "models"
     models.mkdir()
-    for weights in sorted((REPO / "models").glob("*.safetensors")):
-        if "train_state" not in weights.name:
-            shutil.copy2(weights, models / weights.name)
+    for weights in shipped_models():
+        shutil.copy2(weights, models / weights.name)
     return dest
 
 
