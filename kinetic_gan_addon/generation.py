@@ -193,16 +193,28 @@ def generate_sequence(
     if progress is not None:
         progress(1, 1)
     t3 = time.perf_counter()
-    end = start + len(joints) - 1
+    return _result(context, generator, [channels.action], [res], joints[None], [settings.seed],
+                   (t0, t1, t2, t3))  # fmt: skip
+
+
+def _result(context, generator, actions, results, joints, seeds, times) -> GenerationResult:
+    """The shared tail of a generation: the scene's frame range (when asked) and the result,
+    with a warning per implausible clip and the note of an estimated placement."""
+    settings, scene = context.scene.kinetic_gan, context.scene
+    start = scene.frame_start
+    end = start + joints.shape[1] - 1
     if settings.set_frame_range:
         scene.frame_end = end
+    t0, t1, t2, t3 = times
+    note = runtime.placement_note(generator)
     return GenerationResult(
-        actions=[channels.action],
-        results=[res],
-        joints=joints[None],
+        actions=actions,
+        results=results,
+        joints=joints,
         timings={"generate": t1 - t0, "retarget": t2 - t1, "keyframe": t3 - t2},
         frame_range=(start, end),
-        warnings=plausibility_warnings(joints[None], [settings.seed], settings.psi, start),
+        warnings=plausibility_warnings(joints, seeds, settings.psi, first_frame=start)
+        + ([note[0].upper() + note[1:]] if note else []),
     )
 
 
@@ -248,18 +260,8 @@ def generate_actions(
         if progress is not None:
             progress(i + 1, len(results))
     t3 = time.perf_counter()
-    end = start + joints.shape[1] - 1
-    if settings.set_frame_range:
-        scene.frame_end = end
     seeds = [settings.seed + i for i in range(len(joints))]
-    return GenerationResult(
-        actions=created,
-        results=results,
-        joints=joints,
-        timings={"generate": t1 - t0, "retarget": t2 - t1, "keyframe": t3 - t2},
-        frame_range=(start, end),
-        warnings=plausibility_warnings(joints, seeds, settings.psi, first_frame=start),
-    )
+    return _result(context, generator, created, results, joints, seeds, (t0, t1, t2, t3))
 
 
 def bake(context, source: bpy.types.Object, target: bpy.types.Object) -> GenerationResult:

@@ -97,16 +97,24 @@ def generator_for(settings, context=None):
 
 
 def has_metres(generator) -> bool:
-    """Whether the model's output can be turned into metres (it stores its normalisation)."""
-    return generator.config.channels == 3 and generator.config.has_normalisation
+    """Whether the model's output can be turned into metres: it stores its normalisation, or
+    (the authors' .pth files) its scale and axes are estimated from its motion."""
+    return generator.places_in_metres
 
 
 def no_metres_message(generator) -> str:
     return (
-        f"{Path(str(generator.path)).name!r} stores no coordinate normalisation (the authors' "
-        ".pth files do not), so its motion cannot be placed in metres: choose a checkpoint "
-        "exported by this project's training"
+        f"{Path(str(generator.path)).name!r} stores no coordinate normalisation and its "
+        f"{generator.config.channels}-channel {generator.config.skeleton} output cannot be placed "
+        "by estimate, so its motion cannot be placed in metres: choose a checkpoint exported by "
+        "this project's training"
     )
+
+
+def placement_note(generator) -> str:
+    """How an estimated placement was made ("" for a model that stores its normalisation)."""
+    p = generator.placement
+    return "" if p is None else p.note
 
 
 def clear_cache() -> None:

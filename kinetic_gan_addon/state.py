@@ -65,9 +65,10 @@ def model_state(context) -> ModelState:
     if not runtime.has_metres(g):
         return ModelState(False, runtime.no_metres_message(g), list(cfg.class_names), cfg.fps)
     label = "Bundled model" if settings.model_source == "DEFAULT" else cfg.dataset or "Checkpoint"
+    note = runtime.placement_note(g)
     return ModelState(
         True,
-        f"{label}: {cfg.n_classes} classes, {cfg.fps:g} fps",
+        f"{label}: {cfg.n_classes} classes, {cfg.fps:g} fps" + (f"; {note}" if note else ""),
         list(cfg.class_names),
         float(cfg.fps),
         int(cfg.t_size),

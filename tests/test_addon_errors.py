@@ -139,20 +139,24 @@ def test_edit_mode(addon):
         bpy.ops.object.mode_set(mode="OBJECT")
 
 
-def test_authors_checkpoint_reads_but_cannot_place_motion(addon, fixture_dir):
-    """The authors' .pth loads (60 NTU classes, T from 'frames'), yet stores no normalisation."""
+def test_authors_checkpoint_is_placed_by_estimate_with_a_note(addon, fixture_dir):
+    """The authors' .pth (60 NTU classes, T from 'frames') stores no normalisation: its scale and
+    axes are estimated from its motion, and the panel and the report say so."""
     from kinetic_gan_addon import state
 
     bpy = addon
-    reference(bpy)
+    rig = reference(bpy)
     s = bpy.context.scene.kinetic_gan
     s.model_path = str(fixture_dir / "ntu60_mlp4_t64.pth")
     s.frames = 64
     s.action_class = "drink water"
     st = state.panel_state(bpy.context)
-    assert not st.model.ok and len(st.model.class_names) == 60
-    assert "stores no coordinate normalisation" in st.model.message and not st.can_generate
-    _generate_fails(bpy, "choose a checkpoint exported by this project's training")
+    assert st.model.ok and len(st.model.class_names) == 60 and st.can_generate
+    assert "placed by estimate" in st.model.message and "1 output unit = " in st.model.message
+    assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
+    assert "Placed by estimate" in s.last_report
+    action = rig.animation_data.action
+    assert action is not None and "drink" in action.name
 
 
 def test_export_into_a_missing_folder(addon, tmp_path):

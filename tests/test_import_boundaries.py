@@ -167,17 +167,8 @@ def front_offenders(path: Path, source: str | None = None) -> list[str]:
     return out
 
 
-# Still to move to the fronts (names exported there: DEFAULT_PSI, MAX_FRAMES).
-FRONT_PENDING = ("kinetic_gan_addon/batch/spec.py",)
-
-
 def test_addon_uses_only_the_library_fronts():
-    offenders = [
-        o
-        for p in _py_files(build_extension.ADDON)
-        if _rel(p) not in FRONT_PENDING
-        for o in front_offenders(p)
-    ]
+    offenders = [o for p in _py_files(build_extension.ADDON) for o in front_offenders(p)]
     assert offenders == []
 
 

@@ -12,10 +12,10 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..deps import submodule
+from ..deps import model_runtime
 
-DEFAULT_PSI = submodule("model_runtime.request").DEFAULT_PSI
-MAX_SEQUENCE_FRAMES = submodule("model_runtime.compose").MAX_FRAMES
+DEFAULT_PSI = model_runtime.DEFAULT_PSI
+MAX_SEQUENCE_FRAMES = model_runtime.MAX_FRAMES
 
 ENGINES = ("BLENDER_WORKBENCH", "BLENDER_EEVEE", "BLENDER_EEVEE_NEXT", "CYCLES")
 VIDEO_FORMATS = ("mp4", "png", "none")
