@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import stat
 
 import numpy as np
 import pytest
@@ -50,6 +52,9 @@ def test_save_and_load_round_trip(tmp_path):
     assert again.roles == preset.roles and again.points == preset.points
     assert again.root == preset.root and again.hierarchy == preset.hierarchy
     assert [p.name for p in tmp_path.iterdir()] == ["my_rig.json"]  # no temporary left
+    umask = os.umask(0o022)
+    os.umask(umask)  # a saved preset has the mode of any new file, not mkstemp's 0600
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
 
 
 def test_auto_map_result_saves_and_retargets(tmp_path):
