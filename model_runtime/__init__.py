@@ -6,10 +6,11 @@ built Blender extension.
 
 This front is what other packages use (the Blender add-on reaches nothing else): loading a
 generator, the motion request both the add-on and the batch renderer make, clip plausibility,
-class ids and the NTU ``.skeleton`` writer of the batch renderer.
+class ids, the NTU ``.skeleton`` writer of the batch renderer and the one atomic file writer.
 """
 
 from .api import CheckpointError, LoadedGenerator, load_generator, resolve_model_path
+from .atomic import PARTIAL, atomic_write, temp_path
 from .classes import action_ids
 from .compose import MAX_FRAMES, Sequence, compose
 from .data.ntu_skeleton import body_from_xyz, camera_to_pixels, format_skeleton
@@ -20,11 +21,13 @@ from .threads import single_threaded
 __all__ = [
     "DEFAULT_PSI",
     "MAX_FRAMES",
+    "PARTIAL",
     "CheckpointError",
     "LoadedGenerator",
     "MotionRequest",
     "Sequence",
     "action_ids",
+    "atomic_write",
     "body_from_xyz",
     "camera_to_pixels",
     "check_frames",
@@ -36,4 +39,5 @@ __all__ = [
     "reach",
     "resolve_model_path",
     "single_threaded",
+    "temp_path",
 ]

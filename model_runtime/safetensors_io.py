@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
+
+from .atomic import atomic_write
 
 DTYPES = {
     "F64": "<f8", "F32": "<f4", "F16": "<f2", "I64": "<i8", "I32": "<i4", "I16": "<i2",
@@ -52,20 +53,14 @@ def write_safetensors(path, tensors: dict[str, np.ndarray], metadata: dict[str, 
         offset += a.nbytes
     raw = json.dumps(header, separators=(",", ":")).encode("utf-8")
     raw += b" " * (-len(raw) % 8)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(len(raw).to_bytes(8, "little"))
-            fh.write(raw)
-            for a in arrays:
-                fh.write(a.tobytes())
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+
+    def write(fh):
+        fh.write(len(raw).to_bytes(8, "little"))
+        fh.write(raw)
+        for a in arrays:
+            fh.write(a.tobytes())
+
+    return atomic_write(path, write, sync=True)
 
 
 def read_safetensors(path, data: bytes | None = None) -> tuple[dict[str, np.ndarray], dict]:

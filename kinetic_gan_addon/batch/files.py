@@ -15,11 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-PARTIAL = ".partial"
+from ..deps import model_runtime
 
-
-def temp_path(path: Path) -> Path:
-    return path.with_name(f".{path.name}.{os.getpid()}{PARTIAL}")
+PARTIAL = model_runtime.PARTIAL
+temp_path = model_runtime.temp_path  # the one temporary-name scheme (model_runtime.atomic)
 
 
 _TEMP_NAME = re.compile(r"^\.(?P<name>.+)\.(?P<pid>[0-9]{1,10})\.partial$")
@@ -77,15 +76,7 @@ def write_bytes(path: Path, data: bytes, sync: bool = True) -> Path:
     :param sync: fsync before the rename; False for files in a staging folder, which
         :func:`move_into_place` syncs once when it moves them to their final place.
     """
-    path = Path(path)
-    tmp = temp_path(path)
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        if sync:
-            fh.flush()
-            os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    return path
+    return model_runtime.atomic_write(path, lambda fh: fh.write(data), sync=sync)
 
 
 def move_into_place(src: Path, dst: Path) -> Path:

@@ -18,8 +18,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..atomic import atomic_write
 from .errors import AuthorsFormatError
-from .npzio import atomic_write
 
 MAX_LABEL_BYTES = 64 * 1024 * 1024
 

@@ -28,8 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..atomic import atomic_write
 from .errors import SkeletonFormatError
-from .npzio import atomic_write
 
 BODY_FIELDS = (
     "clippedEdges", "handLeftConfidence", "handLeftState", "handRightConfidence",

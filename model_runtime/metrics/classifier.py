@@ -14,7 +14,6 @@ Shape: input ``(N, C, T, V)`` in the model's normalised space; ``features`` ``(N
 from __future__ import annotations
 
 import json
-import os
 import time
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from ..atomic import atomic_write
 from ..graph import Graph
 
 __all__ = [
@@ -175,15 +175,11 @@ def train_classifier(
 
 def save_classifier(model: ActionClassifier, path: str | Path, extra: dict | None = None) -> None:
     """State dict plus a JSON string of the constructor arguments; loads with weights_only."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     blob = {
         "state_dict": model.state_dict(),
         "meta_json": json.dumps({**model.meta, **(extra or {})}),
     }
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(blob, tmp)
-    os.replace(tmp, path)
+    atomic_write(path, lambda f: torch.save(blob, f))
 
 
 def classifier_meta(path: str | Path) -> dict:

@@ -8,20 +8,18 @@ later run can continue training from it (``--init-from``), without optimiser sta
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import torch
+
+from ..atomic import atomic_write
 
 FORMAT = "kinetic-gan-train/1"
 CARRY_FORMAT = "kinetic-gan-carry/1"
 
 
 def atomic_save(obj, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+    atomic_write(path, lambda f: torch.save(obj, f))
 
 
 def save_train_state(path: str | Path, trainer) -> None:
