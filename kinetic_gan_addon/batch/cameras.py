@@ -47,13 +47,63 @@ def look_at(target, azimuth_deg: float, elevation_deg: float, distance: float) -
     return ext
 
 
+SHAKE_RATIOS = (1.0, 1.31, 0.77)  # pan, tilt, roll frequencies relative to shake_hz
+
+
+def camera_path(target, azimuth_deg: float, elevation_deg: float, distance: float, frames: int,
+                fps: float, orbit_deg: float = 0.0, dolly: float = 0.0, shake_deg: float = 0.0,
+                shake_hz: float = 1.0, shake_phase=(0.0, 0.0, 0.0)) -> np.ndarray:  # fmt: skip
+    """``(frames, 4, 4)`` world→camera extrinsics of a camera that may move over the clip.
+
+    Frame ``t`` of ``T`` is at ``s = t / (T − 1) − 0.5`` (−0.5 … 0.5): the camera stands at
+    azimuth ``azimuth + orbit · s`` and distance ``distance + dolly · s`` (:func:`look_at`), so
+    the middle frame is the static camera's view. Handheld shake then turns the camera about its
+    own axes, by ``shake · sin(2π f_k t / fps + φ_k)`` degrees for pan (about y), tilt (about x)
+    and roll (about z), ``f_k = shake_hz ·`` :data:`SHAKE_RATIOS`; its position does not move.
+    All zero gives the static camera in every frame.
+    """
+    t = np.arange(frames, dtype=np.float64)
+    s = t / (frames - 1) - 0.5 if frames > 1 else np.zeros(1)
+    if not (orbit_deg or dolly):
+        ext = np.repeat(look_at(target, azimuth_deg, elevation_deg, distance)[None], frames, 0)
+    else:
+        ext = np.stack([look_at(target, azimuth_deg + orbit_deg * si, elevation_deg,
+                                distance + dolly * si) for si in s])  # fmt: skip
+    if shake_deg:
+        amp = math.radians(shake_deg)
+        pan, tilt, roll = (
+            amp * np.sin(2 * math.pi * shake_hz * k * t / fps + ph)
+            for k, ph in zip(SHAKE_RATIOS, shake_phase)
+        )
+        position = -np.einsum("tji,tj->ti", ext[:, :3, :3], ext[:, :3, 3])
+        shaken = _rot("z", roll) @ _rot("x", tilt) @ _rot("y", pan) @ ext[:, :3, :3]
+        ext[:, :3, :3] = shaken
+        ext[:, :3, 3] = -np.einsum("tij,tj->ti", shaken, position)
+    return ext
+
+
+def _rot(axis: str, angle: np.ndarray) -> np.ndarray:
+    """``(T, 3, 3)`` rotations by ``angle (T,)`` rad about a camera axis."""
+    c, s = np.cos(angle), np.sin(angle)
+    o, z = np.ones_like(angle), np.zeros_like(angle)
+    rows = {
+        "x": [[o, z, z], [z, c, -s], [z, s, c]],
+        "y": [[c, z, s], [z, o, z], [-s, z, c]],
+        "z": [[c, -s, z], [s, c, z], [z, z, o]],
+    }[axis]
+    return np.moveaxis(np.array(rows), (0, 1), (1, 2))
+
+
 def blender_matrix_world(extrinsic: np.ndarray) -> np.ndarray:
     """(4, 4) Blender camera ``matrix_world`` for an OpenCV world→camera extrinsic."""
     return np.linalg.inv(extrinsic) @ _CV_TO_BLENDER
 
 
 def to_camera(points: np.ndarray, extrinsic: np.ndarray) -> np.ndarray:
-    """(..., 3) world points → (..., 3) OpenCV camera coordinates."""
+    """(..., 3) world points → (..., 3) OpenCV camera coordinates; a per-frame ``extrinsic``
+    ``(T, 4, 4)`` applies frame by frame to ``points (T, V, 3)``."""
+    if extrinsic.ndim == 3:
+        return np.einsum("tij,tvj->tvi", extrinsic[:, :3, :3], points) + extrinsic[:, None, :3, 3]
     return points @ extrinsic[:3, :3].T + extrinsic[:3, 3]
 
 
@@ -68,6 +118,7 @@ def project(points: np.ndarray, K: np.ndarray, extrinsic: np.ndarray, width: int
     """Project world points.
 
     :param points: (T, V, 3) world metres.
+    :param extrinsic: (4, 4), or (T, 4, 4) one per frame.
     :returns: ``(uv, in_frame, cam)``: (T, V, 2) pixels (OpenCV), (T, V) bool — in front of the
         camera and inside the image —, and (T, V, 3) camera coordinates.
     """

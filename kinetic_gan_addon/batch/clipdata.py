@@ -12,7 +12,7 @@ import numpy as np
 
 from ..deps import model_runtime
 from . import files
-from .cameras import look_at, opencv_to_kinect, project, to_camera
+from .cameras import opencv_to_kinect, project, to_camera
 from .motion import ModelInfo
 from .plan import CameraPlan, PlanItem
 from .spec import Spec
@@ -25,19 +25,45 @@ SPINE_BASE = 0
 class View:
     camera: CameraPlan
     K: np.ndarray  # (3, 3)
-    extrinsic: np.ndarray  # (4, 4) world→camera, OpenCV
+    extrinsics: np.ndarray  # (T, 4, 4) world→camera per frame, OpenCV
     name: str  # sample name S…C…P…R…A…
+
+    @property
+    def extrinsic(self) -> np.ndarray:
+        """What projection uses: ``(4, 4)`` for a static camera, else ``(T, 4, 4)``."""
+        return self.extrinsics if self.camera.moves else self.extrinsics[0]
 
 
 def clip_cameras(item: PlanItem, joints: np.ndarray, resolution) -> list[View]:
-    """Static cameras aimed at ``height`` m over the clip's mean SpineBase position."""
+    """Cameras aimed at ``height`` m over the clip's mean SpineBase position (moving over the
+    clip when the camera has orbit, dolly or shake: ``CameraPlan.extrinsics``)."""
     root = joints[:, SPINE_BASE].mean(axis=0)
     views = []
     for cam in item.cameras:
         target = np.array([root[0], root[1], cam.height])
-        ext = look_at(target, cam.azimuth, cam.elevation, cam.distance)
+        ext = cam.extrinsics(target, len(joints), item.fps)
         views.append(View(cam, cam.K(*resolution), ext, item.video_name(cam)))
     return views
+
+
+def _camera_label(v: View) -> dict:
+    out = {
+        "name": v.name,
+        "index": v.camera.index,
+        "azimuth": v.camera.azimuth,
+        "elevation": v.camera.elevation,
+        "distance": v.camera.distance,
+        "height": v.camera.height,
+        "focal_length_mm": v.camera.focal_length,
+        "sensor_width_mm": v.camera.sensor_width,
+        "K": v.K.tolist(),
+        "extrinsics": v.extrinsics.tolist(),
+    }
+    if v.camera.moves:  # recorded only for moving cameras: static labels are as they were
+        c = v.camera
+        out["motion"] = {"orbit_deg": c.orbit, "dolly_m": c.dolly, "shake_deg": c.shake,
+                         "shake_hz": c.shake_hz, "shake_phase_rad": list(c.shake_phase)}  # fmt: skip
+    return out
 
 
 def _segments(item: PlanItem, info: ModelInfo) -> list[dict]:
@@ -85,21 +111,7 @@ def labels(
         "engine": engine,
         "engine_requested": spec.engine,
         "camera_convention": "opencv: x right, y down, z forward; pixel centres at integers",
-        "cameras": [
-            {
-                "name": v.name,
-                "index": v.camera.index,
-                "azimuth": v.camera.azimuth,
-                "elevation": v.camera.elevation,
-                "distance": v.camera.distance,
-                "height": v.camera.height,
-                "focal_length_mm": v.camera.focal_length,
-                "sensor_width_mm": v.camera.sensor_width,
-                "K": v.K.tolist(),
-                "extrinsics": [v.extrinsic.tolist()] * item.frames,
-            }
-            for v in views
-        ],
+        "cameras": [_camera_label(v) for v in views],
     }
 
 

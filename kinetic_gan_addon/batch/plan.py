@@ -11,13 +11,14 @@ and its video from camera ``c`` is ``S{setup}C{c}P{performer}R{rep}A{action}``, 
 ``P`` = character, 001 for the mannequin; the clip seed is ``spec seed + R − 1``).
 """
 
+import dataclasses
 import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from ..deps import model_runtime
-from .cameras import intrinsics
+from .cameras import camera_path, intrinsics
 from .spec import Spec, SpecError
 
 
@@ -30,9 +31,24 @@ class CameraPlan:
     height: float
     focal_length: float
     sensor_width: float
+    # camera motion over the clip (spec.CameraSpec); phases (rad) of pan, tilt, roll shake
+    orbit: float = 0.0
+    dolly: float = 0.0
+    shake: float = 0.0
+    shake_hz: float = 1.0
+    shake_phase: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def moves(self) -> bool:
+        return bool(self.orbit or self.dolly or self.shake)
 
     def K(self, width: int, height: int) -> np.ndarray:
         return intrinsics(self.focal_length, self.sensor_width, width, height)
+
+    def extrinsics(self, target, frames: int, fps: float) -> np.ndarray:
+        """``(frames, 4, 4)`` world→camera OpenCV extrinsics aimed at ``target`` (metres)."""
+        return camera_path(target, self.azimuth, self.elevation, self.distance, frames, fps,
+                           self.orbit, self.dolly, self.shake, self.shake_hz, self.shake_phase)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -154,6 +170,10 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
                 height=round(_jittered(rng, cam.height, j.height), 6),
                 focal_length=round(_jittered(rng, cam.focal_length, j.focal_length), 6),
                 sensor_width=cam.sensor_width,
+                orbit=cam.orbit,
+                dolly=cam.dolly,
+                shake=cam.shake,
+                shake_hz=cam.shake_hz,
             )
         )
     hue = float(rng.uniform(0.0, 1.0))
@@ -172,6 +192,11 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
     if sequence:  # drawn after every other draw, so plans without sequences are unchanged
         segments = tuple((c, int(rng.integers(lo, hi + 1))) for c, (lo, hi) in sequence)
         performer = index // spec.clips_per_class + 1  # P: the sequence's number
+    cameras = [  # shake phases last, so plans without shake draw as before
+        dataclasses.replace(c, shake_phase=tuple(round(float(p), 6) for p in rng.uniform(0, 2 * math.pi, 3)))
+        if c.shake else c
+        for c in cameras
+    ]  # fmt: skip
     return PlanItem(
         index=index,
         name=clip_name(spec.setup, performer, rep, codes[class_id]),

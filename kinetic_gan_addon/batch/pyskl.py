@@ -80,7 +80,8 @@ def build(out_dir: Path, clips: list[str], val_fraction: float) -> tuple[dict, d
             c = f"C{cam['index']:03d}"
             uv = np.load(folder / f"joints2d_{c}.npy")
             flag = np.load(folder / f"joints2d_{c}_inframe.npy")
-            ext = np.array(cam["extrinsics"][0])
+            ext = np.array(cam["extrinsics"])  # (T, 4, 4): a camera may move
+            ext = ext[0] if (ext == ext[:1]).all() else ext
             kinect = opencv_to_kinect(to_camera(joints, ext))
             common = {
                 "frame_dir": cam["name"],

@@ -42,7 +42,13 @@ class Jitter:
 class CameraSpec:
     """One view. The camera looks at a point ``height`` m above the floor over the clip's mean
     root position, from ``distance`` m away, ``azimuth`` degrees about +Z from the front (+Y)
-    and ``elevation`` degrees above the horizon."""
+    and ``elevation`` degrees above the horizon.
+
+    Camera motion over the clip (all 0: a static camera): ``orbit`` degrees turned about the
+    target and ``dolly`` metres of distance change, both centred on the clip's middle frame
+    (negative dolly: towards the target); ``shake`` degrees of handheld shake (the peak of pan,
+    tilt and roll, sines of ``shake_hz`` Hz and 1.31 and 0.77 times it, with phases drawn per
+    clip)."""
 
     azimuth: float = 0.0
     elevation: float = 10.0
@@ -51,6 +57,10 @@ class CameraSpec:
     focal_length: float = 35.0
     sensor_width: float = 36.0
     jitter: Jitter = field(default_factory=Jitter)
+    orbit: float = 0.0
+    dolly: float = 0.0
+    shake: float = 0.0
+    shake_hz: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -158,7 +168,12 @@ CAMERA_FIELDS = {
     "focal_length": "posfloat",
     "sensor_width": "posfloat",
     "jitter": "jitter",
+    "orbit": "float",
+    "dolly": "float",
+    "shake": "float",
+    "shake_hz": "posfloat",
 }
+MAX_ORBIT, MAX_SHAKE, MAX_SHAKE_HZ = 360.0, 10.0, 15.0  # degrees, degrees, Hz
 JITTER_FIELDS = ("azimuth", "elevation", "distance", "height", "focal_length")
 # Spec attribute names where they differ from "<field>".
 _ATTR = {("model", "path"): "model", ("character", "kind"): "character_kind"}
@@ -377,10 +392,17 @@ def spec_from_dict(data: dict, path: str | Path = "<spec>", text: str = "") -> S
                 raise reader.error(
                     f"cameras[{i}]", "elevation", "must stay within ±89° with its jitter"
                 )
-            if spec_cam.distance - spec_cam.jitter.distance <= 0.1:
+            if spec_cam.distance - spec_cam.jitter.distance - abs(spec_cam.dolly) / 2 <= 0.1:
                 raise reader.error(
-                    f"cameras[{i}]", "distance", "distance minus jitter must be > 0.1 m"
+                    f"cameras[{i}]",
+                    "distance",
+                    "distance minus jitter and half the dolly must be > 0.1 m",
                 )
+            for key, hi in (("orbit", MAX_ORBIT), ("shake", MAX_SHAKE), ("shake_hz", MAX_SHAKE_HZ)):
+                value = getattr(spec_cam, key)
+                if not (0 <= value <= hi if key != "orbit" else abs(value) <= hi):
+                    span = f"from -{hi:g} to {hi:g}" if key == "orbit" else f"from 0 to {hi:g}"
+                    raise reader.error(f"cameras[{i}]", key, f"expected {span}, got {value:g}")
             parsed.append(spec_cam)
         values["cameras"] = tuple(parsed)
     spec = Spec(**values)

@@ -319,9 +319,23 @@ class Stage:
             sc.display.shading.studiolight_rotate_z = math.atan2(math.sin(az), math.cos(az))
 
     def aim(self, index: int, extrinsic: np.ndarray, focal_length: float) -> None:
+        """Place camera ``index``: one ``(4, 4)`` extrinsic, or ``(T, 4, 4)`` keyed on frames
+        1..T for a moving camera (an earlier clip's camera keys are removed first)."""
         cam = self.cameras[index]
-        cam.matrix_world = Matrix(blender_matrix_world(extrinsic).tolist())
         cam.data.lens = focal_length
+        if cam.animation_data is not None:
+            action = cam.animation_data.action
+            cam.animation_data_clear()
+            if action is not None and action.users == 0:
+                bpy.data.actions.remove(action)
+        ext = np.asarray(extrinsic, dtype=np.float64)
+        if ext.ndim == 2:
+            cam.matrix_world = Matrix(blender_matrix_world(ext).tolist())
+            return
+        for t, e in enumerate(ext):
+            cam.matrix_world = Matrix(blender_matrix_world(e).tolist())
+            cam.keyframe_insert("location", frame=t + 1)
+            cam.keyframe_insert("rotation_euler", frame=t + 1)
 
     def render_view(self, index: int, stage_dir: Path, sample: str) -> list[Path]:
         """Render camera ``index`` over the clip into ``stage_dir``; returns the files."""
