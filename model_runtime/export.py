@@ -70,7 +70,7 @@ def write_carry_forward(src: str | Path, dst: str | Path) -> Path:
     from .train.state import CARRY_FORMAT, atomic_save, load_carry_forward
 
     st = load_carry_forward(src)
-    keep = ("step", "arch", "options_json", "model_config_json", "G", "D", "G_ema", "proj")
+    keep = ("step", "arch", "options_json", "model_config_json", "G", "D", "G_ema", "proj", "aux")
     obj = {"format": CARRY_FORMAT, **{k: st[k] for k in keep if k in st}}
     atomic_save(obj, Path(dst))
     return Path(dst)

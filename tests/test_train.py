@@ -242,3 +242,32 @@ def test_projection_starts_as_the_loaded_critic_learns_and_resumes_exactly(tmp_p
         Trainer(opts(tmp_path, out=str(tmp_path / "b")), resume=True, log=lambda *_: None)
     with pytest.raises(ValueError, match="projection is for arch 'kinetic'"):
         opts(tmp_path, arch="cgan", projection=True)
+
+
+def test_aux_classifier_learns_on_real_batches_and_only_g_learns_from_its_term(tmp_path):
+    tr = Trainer(opts(tmp_path, aux_weight=1.0), log=lambda *_: None)  # n_critic 2
+    a0 = [p.clone() for p in tr.aux.net.parameters()]
+    rec = tr.train_step()  # a D step: the classifier trains on the real batch
+    assert "aux_d" in rec and "aux_g" not in rec
+    a1 = [p.clone() for p in tr.aux.net.parameters()]
+    assert any(not torch.equal(a, b) for a, b in zip(a0, a1))
+    g0 = [p.clone() for p in tr.G.parameters()]
+    rec = tr.g_step()  # the classifier scores G's batch, frozen; G moves
+    assert rec["aux_g"] > 0 and tr.aux.net.training
+    assert all(torch.equal(a, b) for a, b in zip(a1, tr.aux.net.parameters()))
+    assert any(not torch.equal(a, b) for a, b in zip(g0, tr.G.parameters()))
+    # resume is exact with the classifier and its optimiser; a run without it is refused
+    a = Trainer(opts(tmp_path, out=str(tmp_path / "a"), aux_weight=0.5), log=lambda *_: None)
+    a.run(steps=8, progress=False)
+    b = Trainer(opts(tmp_path, out=str(tmp_path / "b"), aux_weight=0.5), log=lambda *_: None)
+    b.run(steps=4, progress=False)
+    b = Trainer(opts(tmp_path, out=str(tmp_path / "b"), aux_weight=0.5), resume=True,
+                log=lambda *_: None)  # fmt: skip
+    b.run(steps=8, progress=False)
+    assert_same_state(a, b)
+    for x, y in zip(a.aux.net.state_dict().values(), b.aux.net.state_dict().values()):
+        assert torch.allclose(x.float(), y.float(), atol=1e-6)
+    with pytest.raises(ValueError, match="a run with --aux-weight; resume it the same way"):
+        Trainer(opts(tmp_path, out=str(tmp_path / "b")), resume=True, log=lambda *_: None)
+    with pytest.raises(ValueError, match="aux_weight: expected >= 0"):
+        opts(tmp_path, aux_weight=-1.0)

@@ -5,7 +5,10 @@ Losses (Gulrajani et al. 2017, conditioned as in Kinetic-GAN):
 interpolates ``x̂ = a x + (1 - a) G(z,y)``, ``a ~ U(0,1)``, and the gradient norm taken over the
 whole input ``(C, T, V)``; ``L_G = -E[D(G(z,y)|y)]`` every ``n_critic``-th D step. With
 ``bone_weight > 0`` (not in the paper) ``L_G`` gains ``bone_weight * L_bone`` (:mod:`.bones`);
-the log's ``g_loss`` stays the adversarial part, ``bone`` is ``L_bone``.
+the log's ``g_loss`` stays the adversarial part, ``bone`` is ``L_bone``. Also not in the paper,
+both off by default: ``projection`` adds a class projection term to the critic's score
+(:mod:`.projection`), ``aux_weight > 0`` an auxiliary classifier's cross-entropy to ``L_G``
+(:mod:`.aux`; logged as ``aux_g``, the classifier's own loss on real batches as ``aux_d``).
 
 Speed (same maths as the authors' loop, less work):
 - the fake batch for a D step is generated under ``no_grad`` (the authors back-propagate the D
@@ -177,6 +180,7 @@ class Trainer:
             self.G_ema.requires_grad_(False)
         self.proj = self._projection(cf) if opts.projection else None
         betas = (opts.beta1, opts.beta2)
+        self.aux = self._aux(cf, betas) if opts.aux_weight > 0 else None
         self.optG = torch.optim.Adam(self.G.parameters(), lr=opts.lr, betas=betas, eps=opts.eps)
         self.optD = torch.optim.Adam(
             self.critic_parameters(), lr=opts.lr, betas=betas, eps=opts.eps
@@ -209,6 +213,15 @@ class Trainer:
         if cf is not None and "proj" in cf:
             proj.load_state_dict(cf["proj"])
         return proj.to(self.device).train()
+
+    def _aux(self, cf: dict | None, betas):
+        from .aux import AuxClassifier
+
+        c = self.model_config
+        aux = AuxClassifier(c.n_classes, c.channels, c.skeleton, self.device, self.opts.lr, betas)
+        if cf is not None and "aux" in cf:
+            aux.load_state_dict(cf["aux"], with_optimiser=False)
+        return aux
 
     def critic_parameters(self) -> list:
         """What the critic's optimiser trains: D, and the projection term when there is one."""
@@ -260,6 +273,11 @@ class Trainer:
             self.proj.load_state_dict(st["proj"])
         elif "proj" in st:
             raise ValueError(f"{path}: a run with --projection; resume it with --projection")
+        if (self.aux is None) != ("aux" not in st):
+            which = "with" if "aux" in st else "without"
+            raise ValueError(f"{path}: a run {which} --aux-weight; resume it the same way")
+        if self.aux is not None:
+            self.aux.load_state_dict(st["aux"])
         if self.G_ema is not None:
             self.G_ema.load_state_dict(st.get("G_ema", st["G"]))
         self.optG.load_state_dict(st["optG"])
@@ -303,7 +321,10 @@ class Trainer:
         self.optD.zero_grad(set_to_none=True)
         loss.backward()
         self.optD.step()
-        return {"d_loss": loss.item(), "gp": gp.item(), "wdist": wdist.item()}
+        rec = {"d_loss": loss.item(), "gp": gp.item(), "wdist": wdist.item()}
+        if self.aux is not None:
+            rec["aux_d"] = self.aux.train_step(real, y)
+        return rec
 
     def g_step(self) -> dict[str, float]:
         _, y = self._batch()
@@ -315,6 +336,10 @@ class Trainer:
             fake = self.G(z, y)
             loss = -self.critic(fake, y).mean()
             rec = {"g_loss": loss.item()}
+            if self.aux is not None:
+                ce = self.aux.generator_loss(fake, y)
+                rec["aux_g"] = ce.item()
+                loss = loss + self.opts.aux_weight * ce
             if self.bone_term is not None:
                 bone = self.bone_term(fake)
                 rec["bone"] = bone.item()

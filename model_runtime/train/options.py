@@ -43,6 +43,7 @@ class TrainOptions:
     smooth_taps: tuple[float, ...] = ()  # fixed temporal low-pass as G's last layer (odd count)
     root_velocity: bool = False  # "bones": the root slot holds per-frame steps, not positions
     projection: bool = False  # the critic's score gains a class projection term (.projection)
+    aux_weight: float = 0.0  # weight of an auxiliary classifier's cross-entropy in L_G (.aux)
 
     def __post_init__(self):
         self.widths = tuple(int(w) for w in self.widths)
@@ -66,6 +67,10 @@ class TrainOptions:
             )
         if self.d_warmup < 0:
             raise ValueError(f"TrainOptions.d_warmup: expected >= 0, got {self.d_warmup}")
+        if not self.aux_weight >= 0:
+            raise ValueError(f"TrainOptions.aux_weight: expected >= 0, got {self.aux_weight}")
+        if self.aux_weight > 0 and self.arch != "kinetic":
+            raise ValueError("TrainOptions.aux_weight is for arch 'kinetic'")
         if self.bone_weight < 0:
             raise ValueError(f"TrainOptions.bone_weight: expected >= 0, got {self.bone_weight}")
 
