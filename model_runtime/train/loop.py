@@ -485,7 +485,9 @@ class _Progress:
         eta = (self.total - step) / rate if rate > 0 else math.inf
         bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
         losses = " ".join(
-            f"{k} {rec[k]:+.3f}" for k in ("d_loss", "g_loss", "wdist", "gp", "bone") if k in rec
+            f"{k} {rec[k]:+.3f}"
+            for k in ("d_loss", "g_loss", "wdist", "gp", "bone", "aux_d", "aux_g")
+            if k in rec
         )
         msg = f"[{bar}] {step}/{self.total} {rate:.2f} it/s eta {eta / 60:.1f} min {losses}"
         if self.tty:
