@@ -8,7 +8,6 @@ clip's lighting and background; :meth:`Stage.render_view` renders one camera's v
 """
 
 import contextlib
-import glob
 import math
 import os
 import sys
@@ -353,7 +352,13 @@ class Stage:
         self.render_seconds += time.perf_counter() - start
         if self.spec.video == "png":
             return sorted(folder.glob("*.png"))
-        made = glob.glob(str(stage_dir / f"{sample}_*.mp4"))
+        # Blender appends the frame range to the name. Listed, not globbed: fnmatch keeps every
+        # pattern it compiles (up to 32,768, about 1 KB each), and each sample's is new.
+        made = [
+            str(f)
+            for f in stage_dir.iterdir()
+            if f.name.startswith(f"{sample}_") and f.name.endswith(".mp4")
+        ]
         if len(made) != 1:
             raise RuntimeError(f"expected one video for {sample} in {stage_dir}, found {made}")
         final = stage_dir / f"{sample}.mp4"

@@ -4,6 +4,8 @@ A process keeps one generator and one :class:`~.stage.Stage` per spec (built on 
 clip is rendered into a staging folder ``clips/.<clip>.<pid>.partial/``; when every file is
 complete they are renamed into ``clips/<clip>/`` and their manifest entries (path, bytes,
 sha256) are returned. The caller — the driver, never a worker — appends the manifest row.
+Nothing stays behind from one clip to the next (no data-block, no freed heap kept resident:
+:mod:`.memory`), so a process may render any number of clips.
 """
 
 import os
@@ -12,7 +14,7 @@ import shutil
 from pathlib import Path
 
 from ..compat import render as compat_render
-from . import clipdata, files, manifest, motion, png
+from . import clipdata, files, manifest, memory, motion, png
 from .plan import PlanItem
 from .spec import Spec
 
@@ -29,6 +31,7 @@ class Worker:
     def __init__(self, spec: Spec, engine: str | None = None):
         self.spec = spec
         self.generator, self.info = motion.load(spec)
+        compat_render.avoid_lavapipe()  # before Blender's first draw in this process
         self.engine = engine or compat_render.resolve_engine(spec.engine)
         from .stage import Stage
 
@@ -111,6 +114,7 @@ def render_clip(
     finally:
         if stage_dir.exists():
             shutil.rmtree(stage_dir)
+        memory.release_freed_heap()
 
 
 def _preview(worker: Worker, views, rendered: list[Path], stage_dir: Path):

@@ -9,6 +9,13 @@
 - Workbench and EEVEE need OpenGL. Without any GL context Blender aborts the whole process, so
   :func:`gl_available` renders one tiny frame in a *subprocess* (once per process) and
   :func:`resolve_engine` falls back to Cycles with a warning when that fails.
+- Blender 5.x draws with Vulkan where it finds a Vulkan driver. On Mesa's software driver
+  (lavapipe) its descriptor sets are never freed: Blender recycles a descriptor pool only when
+  the driver reports it full, and lavapipe never does (it does not count a pool's sets), so every
+  draw call keeps its set, about 9 KB per 64×48 Workbench frame, for the life of the process.
+  :func:`avoid_lavapipe` hides lavapipe from the Vulkan loader before Blender's first draw;
+  Blender then uses a hardware Vulkan driver, or OpenGL (Mesa's llvmpipe, as 4.x does), whose
+  memory stays flat.
 
 Callers use the engine names of the spec (``BLENDER_WORKBENCH``, ``BLENDER_EEVEE``, ``CYCLES``).
 """
@@ -28,6 +35,14 @@ CYCLES = "CYCLES"
 GL_ENGINES = (WORKBENCH, EEVEE)
 # Set to "1"/"0" to skip the probe (a parent process that already probed passes it on).
 GL_ENV = "KINETIC_GAN_GL_OK"
+# Set to "1" to let Blender 5.x draw on lavapipe anyway (the frames of the renderer before it
+# avoided lavapipe, byte for byte; memory grows with every frame). The probe sets it where
+# lavapipe is the only way to draw.
+LAVAPIPE_ENV = "KINETIC_GAN_LAVAPIPE"
+# The Vulkan loader (1.3.234+; Blender 5.x ships one) skips the drivers whose manifest file
+# matches one of these comma-separated patterns; lavapipe's is lvp_icd.<arch>.json.
+VK_DRIVERS_DISABLE = "VK_LOADER_DRIVERS_DISABLE"
+LAVAPIPE_DRIVER = "*lvp*"
 
 _gl_ok: bool | None = None
 
@@ -72,18 +87,82 @@ def _probe_command(png: str) -> list[str]:
     ]
 
 
+def _gpu_started() -> bool:
+    """Whether this process has drawn already (5.x; its GPU backend is settled then)."""
+    import gpu
+
+    try:
+        gpu.platform.backend_type_get()
+    except SystemError:  # "requires the gpu module to be initialized"
+        return False
+    return True
+
+
+def _disabled_drivers() -> list[str]:
+    return [n for n in os.environ.get(VK_DRIVERS_DISABLE, "").split(",") if n]
+
+
+def avoid_lavapipe() -> bool:
+    """Keep Blender 5.x off lavapipe (see the module's notes) in this process and the processes
+    it starts; call before anything is drawn. Returns whether lavapipe is hidden now.
+
+    Does nothing in 4.x (OpenGL), with ``KINETIC_GAN_LAVAPIPE=1``, or once this process has
+    drawn (its driver cannot change any more)."""
+    if bpy.app.version < (5, 0, 0) or os.environ.get(LAVAPIPE_ENV) == "1":
+        return False
+    names = _disabled_drivers()
+    if LAVAPIPE_DRIVER in names:
+        return True
+    if _gpu_started():
+        return False
+    os.environ[VK_DRIVERS_DISABLE] = ",".join([*names, LAVAPIPE_DRIVER])
+    return True
+
+
+def _allow_lavapipe() -> None:
+    os.environ[LAVAPIPE_ENV] = "1"
+    names = [n for n in _disabled_drivers() if n != LAVAPIPE_DRIVER]
+    if names:
+        os.environ[VK_DRIVERS_DISABLE] = ",".join(names)
+    else:
+        os.environ.pop(VK_DRIVERS_DISABLE, None)
+
+
+def _probe() -> bool:
+    with tempfile.TemporaryDirectory() as tmp:
+        png = os.path.join(tmp, "probe.png")
+        proc = subprocess.run(_probe_command(png), capture_output=True, timeout=300)
+        return proc.returncode == 0 and os.path.isfile(png)
+
+
 def gl_available() -> bool:
-    """Whether OpenGL rendering works here: one 8×8 Workbench frame in a subprocess, cached."""
+    """Whether OpenGL rendering works here: one 8×8 Workbench frame in a subprocess, cached.
+
+    The probe draws as the renderer will, off lavapipe (:func:`avoid_lavapipe`). Where nothing
+    else draws, lavapipe is allowed after all, with a warning: Blender's memory then grows with
+    every frame rendered."""
     global _gl_ok
     if _gl_ok is None:
+        hidden = avoid_lavapipe()
         env = os.environ.get(GL_ENV)
         if env in ("0", "1"):
             _gl_ok = env == "1"
         else:
-            with tempfile.TemporaryDirectory() as tmp:
-                png = os.path.join(tmp, "probe.png")
-                proc = subprocess.run(_probe_command(png), capture_output=True, timeout=300)
-                _gl_ok = proc.returncode == 0 and os.path.isfile(png)
+            _gl_ok = _probe()
+            if not _gl_ok and hidden:
+                _allow_lavapipe()
+                _gl_ok = _probe()
+                if _gl_ok:
+                    warnings.warn(
+                        "neither OpenGL nor a hardware Vulkan driver works here, so Blender draws "
+                        "on lavapipe (software Vulkan), which never frees its descriptor sets: "
+                        "memory grows by about 9 KB per rendered frame",
+                        RuntimeWarning,
+                        stacklevel=2,
+                    )
+                else:
+                    del os.environ[LAVAPIPE_ENV]
+                    avoid_lavapipe()
             os.environ[GL_ENV] = "1" if _gl_ok else "0"
     return _gl_ok
 
