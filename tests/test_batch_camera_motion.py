@@ -58,7 +58,7 @@ def _spec(cameras, **motion):
                            "cameras": cameras})  # fmt: skip
 
 
-def test_shake_phases_are_drawn_last_so_other_draws_do_not_change():
+def test_shake_phases_have_their_own_stream_so_other_draws_do_not_change():
     plain = _spec([{"azimuth": 0, "jitter": {"azimuth": 5}}, {"azimuth": 45}], psi=[0.5, 1.0])
     shaky = _spec([{"azimuth": 0, "jitter": {"azimuth": 5}}, {"azimuth": 45, "shake": 1.0}],
                   psi=[0.5, 1.0])  # fmt: skip

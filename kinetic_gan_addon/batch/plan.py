@@ -19,7 +19,7 @@ import numpy as np
 
 from ..deps import model_runtime
 from .cameras import camera_path, intrinsics
-from .spec import Spec, SpecError
+from .spec import HDRI_NAMES, Spec, SpecError
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,9 @@ class Lighting:
     sun_azimuth: float
     sun_elevation: float
     background: tuple[float, float, float]  # linear RGB
+    hdri: str = ""  # world HDRI (spec.HDRI_NAMES) for EEVEE and Cycles; "" for none
+    hdri_strength: float = 1.0
+    hdri_rotation: float = 0.0  # degrees about +Z
 
 
 @dataclass(frozen=True)
@@ -92,6 +95,9 @@ class PlanItem:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+SHAKE_STREAM, HDRI_STREAM = 1, 2  # extra words of a clip's seed for the draws added later
 
 
 def _num(value: int) -> str:
@@ -156,7 +162,8 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
     sequence = unit if isinstance(unit, tuple) else None
     class_id = sequence[0][0] if sequence else unit
     rep = index % spec.clips_per_class + 1
-    rng = np.random.default_rng([abs(spec.seed), class_id, rep, 0 if spec.seed >= 0 else 1])
+    key = [abs(spec.seed), class_id, rep, 0 if spec.seed >= 0 else 1]
+    rng = np.random.default_rng(key)
     psi = round(_uniform(rng, spec.psi), 6)
     cameras = []
     for c, cam in enumerate(spec.cameras, 1):
@@ -192,11 +199,22 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
     if sequence:  # drawn after every other draw, so plans without sequences are unchanged
         segments = tuple((c, int(rng.integers(lo, hi + 1))) for c, (lo, hi) in sequence)
         performer = index // spec.clips_per_class + 1  # P: the sequence's number
-    cameras = [  # shake phases last, so plans without shake draw as before
-        dataclasses.replace(c, shake_phase=tuple(round(float(p), 6) for p in rng.uniform(0, 2 * math.pi, 3)))
+    # later features draw from streams of their own, so a plan without them draws as before
+    shake_rng = np.random.default_rng([*key, SHAKE_STREAM])
+    cameras = [
+        dataclasses.replace(c, shake_phase=tuple(round(float(p), 6) for p in shake_rng.uniform(0, 2 * math.pi, 3)))
         if c.shake else c
         for c in cameras
     ]  # fmt: skip
+    if spec.hdri != "none":
+        hdri_rng = np.random.default_rng([*key, HDRI_STREAM])
+        names = HDRI_NAMES if spec.hdri == "auto" else spec.hdri
+        lighting = dataclasses.replace(
+            lighting,
+            hdri=names[int(hdri_rng.integers(len(names)))],
+            hdri_strength=round(_uniform(hdri_rng, spec.hdri_strength), 6),
+            hdri_rotation=round(float(hdri_rng.uniform(0.0, 360.0)), 6),
+        )
     return PlanItem(
         index=index,
         name=clip_name(spec.setup, performer, rep, codes[class_id]),

@@ -17,6 +17,8 @@ from ..deps import model_runtime
 DEFAULT_PSI = model_runtime.DEFAULT_PSI
 MAX_SEQUENCE_FRAMES = model_runtime.MAX_FRAMES
 
+# The world HDRIs every Blender from 4.2 to 5.3 ships (datafiles/studiolights/world/<name>.exr).
+HDRI_NAMES = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")
 ENGINES = ("BLENDER_WORKBENCH", "BLENDER_EEVEE", "BLENDER_EEVEE_NEXT", "CYCLES")
 VIDEO_FORMATS = ("mp4", "png", "none")
 # The three NTU-like views (azimuth in degrees) used when the spec has no [[cameras]].
@@ -93,6 +95,10 @@ class Spec:
     background_value: tuple[float, float] = (0.15, 0.6)
     background_saturation: tuple[float, float] = (0.0, 0.3)
     floor: bool = True
+    # EEVEE and Cycles: a world HDRI of Blender's own per clip ("auto": any of HDRI_NAMES, "none":
+    # the plain background), its strength range; Workbench keeps the plain background
+    hdri: str | tuple[str, ...] = "auto"
+    hdri_strength: tuple[float, float] = (0.6, 1.4)
     # [render]
     engine: str = "BLENDER_WORKBENCH"
     samples: int | None = None
@@ -148,6 +154,8 @@ SCHEMA = {
         "background_value": "range",
         "background_saturation": "range",
         "floor": "bool",
+        "hdri": "hdri",
+        "hdri_strength": "range",
     },
     "render": {"engine": "str", "samples": "posint", "resolution": "resolution"},
     "outputs": {
@@ -285,6 +293,12 @@ def _convert(reader: _Reader, table: str, key: str, kind: str, value):
         raise bad('expected "ntu", "class" or a table such as { walk = 121, jump = 27 }')
     if kind == "sequences":
         return _sequences(reader, table, key, value)
+    if kind == "hdri":
+        if value in ("auto", "none"):
+            return value
+        if isinstance(value, list) and value and all(v in HDRI_NAMES for v in value):
+            return tuple(value)
+        raise bad(f'expected "auto", "none" or a list of {", ".join(HDRI_NAMES)}')
     if kind == "jitter":
         if not isinstance(value, dict):
             raise bad("expected a table such as { azimuth = 5, distance = 0.2 }")
@@ -443,6 +457,8 @@ def _check(reader: _Reader, spec: Spec) -> None:
         lo, hi = getattr(spec, key)
         if lo < 0 or hi > 1:
             raise reader.error("lighting", key, f"expected values in [0, 1], got {[lo, hi]}")
+    if spec.hdri_strength[0] < 0:
+        raise reader.error("lighting", "hdri_strength", "must be ≥ 0")
     if spec.sun_strength[0] < 0:
         raise reader.error("lighting", "sun_strength", "must be ≥ 0")
     if spec.psi[0] < 0:

@@ -25,6 +25,7 @@ from ..deps import rigs
 from . import appearance as dressing
 from . import body as bodies
 from . import pose as posing
+from . import world as worlds
 from .cameras import blender_matrix_world
 from .spec import Spec, SpecError
 
@@ -306,9 +307,18 @@ class Stage:
         )
         return heads @ world[:3, :3].T + world[:3, 3]
 
+    @property
+    def uses_hdri(self) -> bool:
+        """Whether clips are lit and backed by a world HDRI (EEVEE and Cycles, when the spec
+        asks for one); Workbench keeps the plain background."""
+        return self.engine != compat_render.WORKBENCH and self.spec.hdri != "none"
+
     def light(self, lighting) -> None:
         sc = self.scene
-        compat_render.set_world_color(sc.world, lighting.background)
+        if self.uses_hdri:
+            worlds.use_hdri(sc.world, lighting.hdri, lighting.hdri_strength, lighting.hdri_rotation)
+        else:
+            compat_render.set_world_color(sc.world, lighting.background)
         az, el = math.radians(lighting.sun_azimuth), math.radians(lighting.sun_elevation)
         towards = -Vector((math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)))
         self.sun.rotation_mode = "QUATERNION"

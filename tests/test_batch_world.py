@@ -1,0 +1,90 @@
+"""World HDRIs for EEVEE and Cycles: drawn per clip after every other draw, present in every
+Blender target, and what actually backs a rendered frame."""
+
+import json
+
+import numpy as np
+import pytest
+
+from kinetic_gan_addon.batch.plan import build_plan
+from kinetic_gan_addon.batch.spec import HDRI_NAMES, SpecError, spec_from_dict
+
+
+def _spec(lighting, **extra):
+    return spec_from_dict({"motion": {"classes": ["walk", "jump"], "clips_per_class": 4},
+                           "lighting": lighting, **extra})  # fmt: skip
+
+
+def test_hdri_draws_have_their_own_stream_and_stay_in_range():
+    none = build_plan(_spec({"hdri": "none"}), ["walk", "jump"], [0, 1])
+    auto = build_plan(_spec({"hdri_strength": [0.5, 2.0]}), ["walk", "jump"], [0, 1])
+    for a, b in zip(none, auto):
+        assert a.lighting.hdri == "" and b.lighting.hdri in HDRI_NAMES
+        assert (a.psi, a.cameras) == (b.psi, b.cameras)
+        assert a.lighting.sun_strength == b.lighting.sun_strength
+        assert 0.5 <= b.lighting.hdri_strength <= 2.0 and 0 <= b.lighting.hdri_rotation < 360
+    assert len({b.lighting.hdri for b in auto}) > 1
+    only = build_plan(_spec({"hdri": ["forest"]}), ["walk", "jump"], [0, 1])
+    assert {b.lighting.hdri for b in only} == {"forest"}
+
+
+@pytest.mark.parametrize(
+    "lighting,match",
+    [({"hdri": ["moon"]}, r"lighting\.hdri: expected \"auto\", \"none\" or a list of city"),
+     ({"hdri": "forest"}, r"lighting\.hdri"), ({"hdri_strength": [-1, 1]}, "must be ≥ 0")],
+)  # fmt: skip
+def test_bad_hdri_fields_are_named(lighting, match):
+    with pytest.raises(SpecError, match=match):
+        _spec(lighting)
+
+
+def test_every_hdri_ships_with_this_blender():
+    pytest.importorskip("bpy")
+    from kinetic_gan_addon.batch.world import hdri_path
+
+    assert all(hdri_path(n).stat().st_size > 1000 for n in HDRI_NAMES)
+    with pytest.raises(FileNotFoundError, match="no world HDRI 'moon'"):
+        hdri_path("moon")
+
+
+def test_a_cycles_frame_is_backed_by_its_hdri(tmp_path):
+    bpy = pytest.importorskip("bpy")
+    from batch_support import random_model
+
+    from kinetic_gan_addon.batch import worker
+    from kinetic_gan_addon.batch.spec import check_classes
+    from kinetic_gan_addon.deps import model_runtime
+
+    model = random_model(tmp_path / "tiny.safetensors")
+    frames = {}
+    for hdri in ("none", ["forest"]):
+        spec = spec_from_dict({"model": {"path": str(model), "backend": "numpy"},
+                               "motion": {"classes": ["walk"], "frames": 2, "seed": 1},
+                               "render": {"engine": "CYCLES", "samples": 1, "resolution": [64, 48]},
+                               "lighting": {"hdri": hdri, "floor": False},
+                               "outputs": {"video": "png", "skeleton": False, "pyskl": False},
+                               "cameras": [{"azimuth": 0, "elevation": 0}]},
+                              tmp_path / "spec.toml")  # fmt: skip
+        g = model_runtime.load_generator(spec.model)
+        (item,) = build_plan(spec, list(g.classes), check_classes(spec, list(g.classes)))
+        out = tmp_path / str(hdri)
+        try:
+            worker.render_clip(item, out, spec)
+        finally:
+            worker._WORKERS.clear()
+        clip = out / "clips" / item.name
+        labels = json.loads((clip / "labels.json").read_text())
+        png = sorted((clip / item.video_name(item.cameras[0])).glob("*.png"))[0]
+        img = bpy.data.images.load(str(png))
+        try:
+            px = np.array(img.pixels[:], np.float32).reshape(48, 64, 4)[..., :3]
+        finally:
+            bpy.data.images.remove(img)
+        frames[str(hdri)] = (px, labels["lighting"])
+    plain, plain_lit = frames["none"]
+    forest, forest_lit = frames["['forest']"]
+    assert "hdri" not in plain_lit and forest_lit["hdri"]["name"] == "forest"
+    top = slice(0, 8)  # sky rows, above the body
+    assert plain[top].std(axis=(0, 1)).max() < 0.01  # a plain backdrop: one colour
+    assert forest[top].std(axis=(0, 1)).max() > 0.02  # the HDRI: an image behind the body
+    assert np.abs(forest[top].mean(axis=(0, 1)) - plain[top].mean(axis=(0, 1))).max() > 0.02
