@@ -9,7 +9,7 @@ B53 := .venv/b53
 PYTEST_ARGS ?= -q
 DEMO_SPEC ?= examples/demo.toml
 
-.PHONY: all venv test lint test-b45 test-b53 demo extension bench pose-check clean
+.PHONY: all venv test lint test-b45 test-b53 demo extension bench bench-memory pose-check clean
 
 all: test
 
@@ -56,6 +56,15 @@ bench: $(B45)/.stamp
 	$(B45)/bin/python -m rigs.bench
 	$(B45)/bin/python -m kinetic_gan_addon.bench
 	$(B45)/bin/python -m kinetic_gan_addon.batch bench
+
+# Resident memory per clip over MEMORY_CLIPS small clips (16 frames at 64x48, one camera), in both
+# Blender environments, for both built-in characters (about an hour on two cores).
+MEMORY_CLIPS ?= 500
+bench-memory: $(B45)/.stamp $(B53)/.stamp
+	for env in $(B45) $(B53); do for kind in mannequin body; do \
+	  $$env/bin/python -m kinetic_gan_addon.batch memory-bench --kind $$kind --clips $(MEMORY_CLIPS) \
+	    || exit 1; \
+	done; done
 
 # MediaPipe Pose on a rendered data set: detection rate and keypoint distance to the labels.
 # Its own environment (mediapipe pins numpy and protobuf); not part of `make test`.

@@ -106,3 +106,22 @@ def test_blender_5_does_not_draw_on_lavapipe(tmp_path):
     backend, device = json.loads(proc.stdout.strip().splitlines()[-1])
     # lavapipe calls its Vulkan device "llvmpipe (LLVM …)", as Mesa's OpenGL driver does
     assert not (backend == "VULKAN" and device.startswith("llvmpipe")), (backend, device)
+
+
+def test_memory_bench_reports_the_slope_and_what_grew(tmp_path):
+    """The bench's own bookkeeping, on three tiny clips (its figures are not checked)."""
+    from kinetic_gan_addon.batch import memory_bench
+
+    model = random_model(tmp_path / "tiny.safetensors")
+    try:
+        r = memory_bench.run(
+            None, 3, tmp_path / "out", model=str(model), kind="mannequin", warmup=1
+        )
+    finally:
+        worker._WORKERS.clear()
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert r["clips"] == 3 and r["character"] == "mannequin" and r["frames_per_clip"] == 16
+    assert r["datablocks_grown"] == {}
+    assert isinstance(r["slope_mb_per_clip"], float) and r["warmup_clips"] == 1
+    assert len(list((tmp_path / "out" / "clips").iterdir())) == 3
+    assert memory_bench.slope([1.0, 5.0, 6.0, 7.0], warmup=1) == pytest.approx(1.0)

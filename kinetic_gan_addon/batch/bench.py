@@ -29,22 +29,41 @@ path = "{model}"
 [motion]
 classes = ["{cls}"]
 clips_per_class = {clips}
-frames = 32
+frames = {frames}
 seed = 0
 
 [render]
 engine = "BLENDER_WORKBENCH"
-resolution = [320, 240]
-"""
+resolution = [{width}, {height}]
+{extra}"""
 
 
-def _default_spec(folder: Path, clips: int, model: str) -> Path:
+def default_spec(
+    folder: Path,
+    clips: int,
+    model: str,
+    frames: int = 32,
+    resolution: tuple[int, int] = (320, 240),
+    extra: str = "",
+    name: str = "bench.toml",
+) -> Path:
+    """Write the built-in bench spec (the model's first class, ``clips`` clips, Workbench) into
+    ``folder``; ``extra`` is TOML appended to it (cameras, outputs, character)."""
     from . import motion
     from .spec import spec_from_dict
 
-    _, info = motion.load(spec_from_dict({"model": {"path": model}}, folder / "bench.toml"))
-    p = folder / "bench.toml"
-    p.write_text(DEFAULT_SPEC.format(model=model, cls=info.class_names[0], clips=clips), "utf-8")
+    p = folder / name
+    _, info = motion.load(spec_from_dict({"model": {"path": model}}, p))
+    text = DEFAULT_SPEC.format(
+        model=model,
+        cls=info.class_names[0],
+        clips=clips,
+        frames=frames,
+        width=resolution[0],
+        height=resolution[1],
+        extra=extra,
+    )
+    p.write_text(text, "utf-8")
     return p
 
 
@@ -70,7 +89,7 @@ def run(spec_path: Path | None, clips: int, out: Path | None, model: str = "defa
     with tempfile.TemporaryDirectory(prefix="kgan_bench_") as tmp:
         tmp = Path(tmp)
         own_spec = spec_path is not None
-        spec_path = Path(spec_path) if own_spec else _default_spec(tmp, clips, model)
+        spec_path = Path(spec_path) if own_spec else default_spec(tmp, clips, model)
         target = Path(out) if out else tmp / "out"
         t0 = time.perf_counter()
         p = driver.prepare(spec_path)

@@ -29,6 +29,15 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--model", default="default", help="model for the built-in spec (default: bundled)"
     )
+    m = sub.add_parser("memory-bench", help="resident memory per clip over many small clips")
+    m.add_argument("--spec", help="spec to run (default: 16 frames at 64x48, one camera)")
+    m.add_argument("--clips", type=int, default=500, help="clips to render (default 500)")
+    m.add_argument("--kind", choices=("body", "mannequin"), help="character of the built-in spec")
+    m.add_argument("--warmup", type=int, default=50, help="clips left out of the slope (50)")
+    m.add_argument("--out", help="keep the output here (default: a temporary folder)")
+    m.add_argument(
+        "--model", default="default", help="model for the built-in spec (default: bundled)"
+    )
     return ap
 
 
@@ -54,6 +63,11 @@ def main(argv=None) -> int:
             else:
                 summary = driver.render(args.spec, args.out, args.shard)
             return 130 if summary["stopped_by"] else 0
+        if args.command == "memory-bench":
+            from . import memory_bench
+
+            memory_bench.main(args)
+            return 0
         from . import bench
 
         bench.main(args)
