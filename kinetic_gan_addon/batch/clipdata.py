@@ -66,11 +66,11 @@ def _camera_label(v: View) -> dict:
     return out
 
 
-def _lighting_label(item: PlanItem, spec: Spec, engine: str) -> dict:
+def _lighting_label(item: PlanItem, engine: str) -> dict:
     lit = item.lighting
     out = {"sun_strength": lit.sun_strength, "sun_azimuth": lit.sun_azimuth,
            "sun_elevation": lit.sun_elevation, "background_rgb": list(lit.background)}  # fmt: skip
-    if lit.hdri and engine != "BLENDER_WORKBENCH":  # what lit and backed the render
+    if lit.hdri_for(engine):  # what lit and backed the render
         out["hdri"] = {"name": lit.hdri, "strength": lit.hdri_strength,
                        "rotation_deg": lit.hdri_rotation}  # fmt: skip
     return out
@@ -112,7 +112,7 @@ def labels(
         "segments": _segments(item, info),
         "resolution": [w, h],
         "character": character,
-        "lighting": _lighting_label(item, spec, engine),
+        "lighting": _lighting_label(item, engine),
         "engine": engine,
         "engine_requested": spec.engine,
         "camera_convention": "opencv: x right, y down, z forward; pixel centres at integers",

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..deps import model_runtime
 from .cameras import camera_path, intrinsics
-from .spec import HDRI_NAMES, Spec, SpecError
+from .spec import ENGINES, HDRI_NAMES, Spec, SpecError
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,11 @@ class Lighting:
     hdri: str = ""  # world HDRI (spec.HDRI_NAMES) for EEVEE and Cycles; "" for none
     hdri_strength: float = 1.0
     hdri_rotation: float = 0.0  # degrees about +Z
+
+    def hdri_for(self, engine: str) -> str:
+        """The HDRI that lights and backs this clip in ``engine`` ("" for the plain background:
+        none was drawn, or Workbench, which keeps its backdrop)."""
+        return "" if engine == ENGINES[0] else self.hdri  # ENGINES[0]: BLENDER_WORKBENCH
 
 
 @dataclass(frozen=True)

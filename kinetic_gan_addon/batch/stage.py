@@ -307,16 +307,11 @@ class Stage:
         )
         return heads @ world[:3, :3].T + world[:3, 3]
 
-    @property
-    def uses_hdri(self) -> bool:
-        """Whether clips are lit and backed by a world HDRI (EEVEE and Cycles, when the spec
-        asks for one); Workbench keeps the plain background."""
-        return self.engine != compat_render.WORKBENCH and self.spec.hdri != "none"
-
     def light(self, lighting) -> None:
         sc = self.scene
-        if self.uses_hdri:
-            worlds.use_hdri(sc.world, lighting.hdri, lighting.hdri_strength, lighting.hdri_rotation)
+        hdri = lighting.hdri_for(self.engine)
+        if hdri:
+            worlds.use_hdri(sc.world, hdri, lighting.hdri_strength, lighting.hdri_rotation)
         else:
             compat_render.set_world_color(sc.world, lighting.background)
         az, el = math.radians(lighting.sun_azimuth), math.radians(lighting.sun_elevation)

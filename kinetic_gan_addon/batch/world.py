@@ -24,6 +24,7 @@ def use_hdri(world, name: str, strength: float, rotation_deg: float) -> None:
     if world.node_tree is None:  # 4.x makes a world without nodes until use_nodes is set
         world.use_nodes = True
     nodes, links = world.node_tree.nodes, world.node_tree.links
+    background = next(n for n in nodes if n.type == "BACKGROUND")
     env = nodes.get("KGAN_HDRI")
     if env is None:
         coords = nodes.new("ShaderNodeTexCoord")
@@ -33,10 +34,8 @@ def use_hdri(world, name: str, strength: float, rotation_deg: float) -> None:
         env.name = "KGAN_HDRI"
         links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
         links.new(mapping.outputs["Vector"], env.inputs["Vector"])
-        background = next(n for n in nodes if n.type == "BACKGROUND")
         links.new(env.outputs["Color"], background.inputs["Color"])
     image = bpy.data.images.load(str(hdri_path(name)), check_existing=True)
     env.image = image
     nodes["KGAN_Mapping"].inputs["Rotation"].default_value = (0.0, 0.0, math.radians(rotation_deg))
-    background = next(n for n in nodes if n.type == "BACKGROUND")
     background.inputs["Strength"].default_value = strength
