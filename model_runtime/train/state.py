@@ -40,9 +40,9 @@ def save_train_state(path: str | Path, trainer) -> None:
     }
     if t.G_ema is not None:
         obj["G_ema"] = t.G_ema.state_dict()
-    if getattr(t, "proj", None) is not None:
+    if t.proj is not None:
         obj["proj"] = t.proj.state_dict()
-    if getattr(t, "aux", None) is not None:
+    if t.aux is not None:
         obj["aux"] = t.aux.state_dict()
     if torch.cuda.is_available():
         obj["rng_cuda"] = torch.cuda.get_rng_state_all()
@@ -70,9 +70,9 @@ def save_carry_forward(path: str | Path, trainer) -> None:
     }
     if t.G_ema is not None:
         obj["G_ema"] = t.G_ema.state_dict()
-    if getattr(t, "proj", None) is not None:
+    if t.proj is not None:
         obj["proj"] = t.proj.state_dict()
-    if getattr(t, "aux", None) is not None:
+    if t.aux is not None:
         obj["aux"] = {"net": t.aux.net.state_dict()}
     atomic_save(obj, Path(path))
 
