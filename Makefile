@@ -51,7 +51,7 @@ demo: $(B53)/.stamp
 
 # Benchmarks print numbers and ratios; they are not part of `make test`.
 bench: $(B45)/.stamp
-	$(B45)/bin/python -m model_runtime.bench
+	$(B45)/bin/python -m model_runtime.train.inference_bench
 	$(B45)/bin/python -m model_runtime.train --bench
 	$(B45)/bin/python -m rigs.bench
 	$(B45)/bin/python -m kinetic_gan_addon.bench

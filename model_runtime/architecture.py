@@ -1,6 +1,6 @@
 """The block layout of the Kinetic-GAN generator and discriminator, as plain data.
 
-Both backends (``networks_torch`` and ``numpy_backend``) and the checkpoint validator build from
+Both backends (``torch_backend.networks`` and ``numpy_backend``) and the checkpoint validator build from
 these specs, so the layout exists in exactly one place. Parameter names are the authors'
 ``state_dict`` keys.
 """

@@ -173,7 +173,7 @@ def read_authors_pth(path, use_torch: bool | None = None) -> dict[str, np.ndarra
     if use_torch is None:
         use_torch = torch_available()
     if use_torch:
-        from .pth_torch import read_pth_torch
+        from .torch_backend.pth import read_pth_torch
 
         return read_pth_torch(path)
     return read_pth_numpy(path)
@@ -246,7 +246,7 @@ def load_checkpoint(path, t_size: int | None = None, use_torch: bool | None = No
         return Checkpoint(path, params, config, None, sha, "authors-pth")
     if kind == "pickle":  # a bare pickle: torch's pre-1.6 format, or anything else
         if use_torch if use_torch is not None else torch_available():
-            from .pth_torch import read_pth_torch
+            from .torch_backend.pth import read_pth_torch
 
             raw = read_pth_torch(path)  # weights_only: refuses anything but tensors
             config = config_from_authors_params(raw, t_size, path)

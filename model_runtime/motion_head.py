@@ -11,7 +11,7 @@ A model with ``GeneratorConfig.output == "bones"`` reads the synthesis network's
   a little noise in speed, not metres of jitter in position;
 - slot ``v > 0`` is the direction of the bone ``parent(v) -> v`` in the world frame.
 
-The head is the network's last, parameter-free layer (torch twin: ``networks_torch.OutputHead``):
+The head is the network's last, parameter-free layer (torch twin: ``torch_backend.networks.OutputHead``):
 
 1. ``smooth_taps``, when given, low-pass every channel along T (edge frames replicated), so the
    output cannot shake at the frame rate whatever the noise maps do;

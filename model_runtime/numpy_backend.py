@@ -1,7 +1,7 @@
 """Pure-numpy float32 forward pass of the Kinetic-GAN generator (batched, no per-sample loops).
 
 This is what runs inside a stock Blender without torch. It computes the same function as
-``networks_torch.Generator`` in eval mode, rearranged for speed:
+``torch_backend.networks.Generator`` in eval mode, rearranged for speed:
 
 - BatchNorm (eval, eps 1e-5) is folded into the preceding convolutions;
 - every per-frame, per-joint linear step (graph 1x1 conv, residual 1x1 conv, the three temporal
@@ -266,7 +266,7 @@ class NumpyGenerator:
         return (out, outs) if return_blocks else out
 
     def forward(self, z, labels, noise=None, psi: float = 1.0, w_mean=None, return_blocks=False):
-        """Generate ``(N, C, T, V)`` float32 (see ``networks_torch.Generator.forward``).
+        """Generate ``(N, C, T, V)`` float32 (see ``torch_backend.networks.Generator.forward``).
 
         Large batches run through the blocks in chunks of ``chunk`` samples (samples are
         independent; smaller working sets stay in cache).

@@ -36,7 +36,9 @@ def test_train_bench_times_both_formulations(output):
 
 def test_inference_bench(fixture_dir):
     pytest.importorskip("torch")
-    out = _run("model_runtime.bench", "--batches", "1", "--repeats", "1", "--threads", "1")
+    out = _run(
+        "model_runtime.train.inference_bench", "--batches", "1", "--repeats", "1", "--threads", "1"
+    )
     assert "batch    1: numpy" in out and "truncation (numpy" in out
 
 

@@ -364,7 +364,7 @@ def test_convert_authors_file(tmp_path, pth, params):
 
 def test_authors_style_h36m_file_infers_its_config(tmp_path):
     torch = pytest.importorskip("torch")
-    from model_runtime.networks_torch import Generator
+    from model_runtime.torch_backend.networks import Generator
 
     cfg = GeneratorConfig(n_classes=10, channels=2, skeleton="h36m16", mlp_dim=2, t_size=32)
     p = tmp_path / "h36m.pth"

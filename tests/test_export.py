@@ -25,7 +25,7 @@ def test_export_load_generate_round_trip_both_backends(tiny_run, tmp_path):
     import torch
 
     from model_runtime import load_generator
-    from model_runtime.export import export_generator, main
+    from model_runtime.train.export import export_generator, main
 
     dst = tmp_path / "tiny.safetensors"
     assert main([str(Path(tiny_run.opts.out) / "last.pt"), str(dst)]) == 0
@@ -65,8 +65,8 @@ def test_export_refuses_a_baseline_run(tmp_path):
     pytest.importorskip("torch")
     from train_support import opts
 
-    from model_runtime.export import export_generator
     from model_runtime.train import Trainer
+    from model_runtime.train.export import export_generator
 
     tr = Trainer(opts(tmp_path, arch="cgan"), log=lambda *_: None)
     tr.run(steps=2, progress=False)

@@ -14,7 +14,7 @@ import pytest
 from tools import build_extension
 
 # Never in the zip, whatever the declaration says: training, evaluation, benches, pictures.
-TRAINING = ("model_runtime/train/", "model_runtime/metrics/")
+TRAINING = ("model_runtime/train/",)
 TRAINING_FILES = ("evaluate.py", "baselines.py", "export.py", "pictures.py", "bench.py")
 
 
@@ -44,10 +44,12 @@ def test_no_training_code_ships():
 
 def test_the_torch_backend_ships_with_what_it_needs():
     """The optional torch inference backend ships (preferences offer it); its TorchGenerator
-    uses the trainable networks' output head, so networks_torch ships with it."""
-    backend = set(build_extension.TORCH_BACKEND)
-    assert backend <= set(_shipped_names())
-    assert "model_runtime/networks_torch.py" in backend
+    uses the trainable networks' output head, so torch_backend.networks ships with it."""
+    names = set(_shipped_names())
+    backend = {n for n in names if build_extension.is_torch_backend(n)}
+    assert "model_runtime/torch_backend/networks.py" in backend
+    assert "model_runtime/torch_backend/generator.py" in backend
+    assert "model_runtime/torch_backend/pth.py" in backend
 
 
 def test_stage_copies_the_declared_files(staged):
@@ -77,7 +79,7 @@ if not chosen:
     g = mr.load_generator("default", backend="auto", t_size=32)
     joints = g.to_joints(g.generate(["walk"], seeds=[1], psi=0.7))
     out["backend"], out["shape"] = g.backend, list(joints.shape)
-    out["torch_backend_loaded"] = [n for n in sys.modules if n.endswith(("_torch", "torch_backend"))]
+    out["torch_backend_loaded"] = [n for n in sys.modules if "torch_backend" in n.split(".")]
     out["torch"] = "torch" in sys.modules and sys.modules["torch"] is not None
 print("RESULT " + json.dumps(out))
 """
@@ -125,5 +127,10 @@ def test_shipped_modules_import_and_generate_without_torch(staged):
 def test_the_torch_backend_imports_from_the_zip_layout(staged):
     pytest.importorskip("torch")
     chosen = _modules(staged, torch_backend=True)
-    assert len(chosen) == len(build_extension.TORCH_BACKEND)
+    assert sorted(name.rsplit(".", 1)[-1] for name in chosen) == [
+        "generator",
+        "networks",
+        "pth",
+        "torch_backend",
+    ]
     assert _run(staged, [], chosen)["outside"] == []

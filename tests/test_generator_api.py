@@ -152,8 +152,8 @@ def test_our_file_round_trip_matches_direct_forward(tmp_path, ref, backend):
 
 def test_torch_export_loads_without_torch(tmp_path):
     torch = pytest.importorskip("torch")
-    from model_runtime.networks_torch import Generator
     from model_runtime.torch_backend import export_generator
+    from model_runtime.torch_backend.networks import Generator
 
     torch.manual_seed(0)
     cfg = GeneratorConfig(

@@ -8,7 +8,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from model_runtime.config import GeneratorConfig  # noqa: E402
-from model_runtime.networks_torch import Discriminator, Generator  # noqa: E402
+from model_runtime.torch_backend.networks import Discriminator, Generator  # noqa: E402
 
 FIXTURE = "ntu60_mlp4_t64"
 ATOL_OUT, ATOL_W = 5e-5, 1e-5
@@ -240,7 +240,7 @@ def test_discriminator_keys_follow_the_authors_layout(skeleton, c):
 
 
 def test_bench_authors_order_reference_replays_the_fixture(gen, ref):
-    from model_runtime.bench import _authors_order
+    from model_runtime.train.inference_bench import _authors_order
 
     noise = [torch.from_numpy(ref[f"noise/{i}"]) for i in range(7)]
     with torch.no_grad():

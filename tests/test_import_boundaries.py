@@ -34,8 +34,8 @@ def _rel(path: Path) -> str:
 
 
 def _module_path(name: str) -> str:
-    """``model_runtime.torch_backend`` -> ``model_runtime/torch_backend.py`` (or a package's
-    ``__init__.py``)."""
+    """``model_runtime.checkpoint`` -> ``model_runtime/checkpoint.py``, a package's
+    ``__init__.py`` (``model_runtime.torch_backend`` -> ``model_runtime/torch_backend/__init__.py``)."""
     path = Path(*name.split("."))
     return (path / "__init__.py" if (REPO / path).is_dir() else path.with_suffix(".py")).as_posix()
 
@@ -92,11 +92,12 @@ def test_only_training_code_and_the_torch_backend_import_torch():
     ("source", "found"),
     [
         ("from .torch_backend import TorchGenerator\n", "at module level"),
-        ("from . import networks_torch\n", "at module level"),
+        ("from .torch_backend import networks\n", "at module level"),
+        ("from .torch_backend.networks import Generator\n", "at module level"),
         ("def f():\n    from .torch_backend import TorchGenerator\n", None),
         ("from .train import loop\n", "does not ship"),
-        ("def f():\n    from .metrics.fid import fid\n", "does not ship"),
-        ("def f():\n    from ..model_runtime import evaluate\n", "does not ship"),
+        ("def f():\n    from .train.metrics.fid import fid\n", "does not ship"),
+        ("def f():\n    from ..model_runtime.train import evaluate\n", "does not ship"),
         ("import torch\n", "imports torch"),
         ("from .checkpoint import load_checkpoint\n", None),
     ],

@@ -2,7 +2,7 @@
 
 A cycle hidden in a function-level import still ties two layers together: the lower module cannot
 be read, tested or shipped without the upper one. Shared pieces move down a level instead
-(``model_runtime.pth_torch``, ``rigs.table``).
+(``model_runtime.torch_backend.pth``, ``rigs.table``).
 """
 
 import textwrap

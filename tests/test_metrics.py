@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from model_runtime.metrics import EvalContext, calc_metric, calc_metrics, list_metrics
-from model_runtime.metrics.fid import diversity, frechet_distance, multimodality
-from model_runtime.metrics.kinematics import (
+from model_runtime.skeletons import get_skeleton
+from model_runtime.train.metrics import EvalContext, calc_metric, calc_metrics, list_metrics
+from model_runtime.train.metrics.fid import diversity, frechet_distance, multimodality
+from model_runtime.train.metrics.kinematics import (
     BROKEN_REACH_M,
     bone_length_variation,
     broken_rate,
@@ -15,8 +16,7 @@ from model_runtime.metrics.kinematics import (
     mean_acceleration,
     root_speed,
 )
-from model_runtime.metrics.mmd import authors_mmd, bandwidths, mmd_rbf, per_class_mmd
-from model_runtime.skeletons import get_skeleton
+from model_runtime.train.metrics.mmd import authors_mmd, bandwidths, mmd_rbf, per_class_mmd
 
 
 def clips(rng, n, shift=0.0, t=16):

@@ -12,7 +12,11 @@ torch = pytest.importorskip("torch")
 def test_classifier_learns_separable_classes_and_round_trips(tmp_path):
     from train_support import tiny_dataset
 
-    from model_runtime.metrics.classifier import load_classifier, save_classifier, train_classifier
+    from model_runtime.train.metrics.classifier import (
+        load_classifier,
+        save_classifier,
+        train_classifier,
+    )
 
     d = np.load(tiny_dataset(tmp_path / "tiny.npz", n=64))
     tr = d["split"] == "train"
@@ -29,9 +33,9 @@ def test_classifier_learns_separable_classes_and_round_trips(tmp_path):
 def test_evaluate_command_rows_and_json(tmp_path):
     from train_support import opts
 
-    from model_runtime.evaluate import main
-    from model_runtime.export import export_generator
     from model_runtime.train import Trainer
+    from model_runtime.train.evaluate import main
+    from model_runtime.train.export import export_generator
 
     o = opts(tmp_path, steps=4)
     Trainer(o, log=lambda *_: None).run(progress=False)
@@ -57,7 +61,7 @@ def test_evaluate_command_rows_and_json(tmp_path):
 
 def test_classifier_uses_the_skeleton_partitions():
     from model_runtime.graph import Graph
-    from model_runtime.metrics.classifier import ActionClassifier
+    from model_runtime.train.metrics.classifier import ActionClassifier
 
     clf = ActionClassifier(3)
     a = Graph("ntu25").levels[0].A
@@ -76,7 +80,7 @@ def test_classifier_uses_the_skeleton_partitions():
 def test_cached_classifier_is_reused_only_for_the_same_train_split(tmp_path):
     from train_support import tiny_dataset
 
-    from model_runtime.evaluate import get_classifier, load_npz
+    from model_runtime.train.evaluate import get_classifier, load_npz
 
     data = load_npz(tiny_dataset(tmp_path / "tiny.npz", n=32))
     data["path"] = str(tmp_path / "tiny.npz")

@@ -197,7 +197,7 @@ class TestTorch:
         self.torch = pytest.importorskip("torch")
 
     def test_head_equals_numpy(self):
-        from model_runtime.networks_torch import OutputHead
+        from model_runtime.torch_backend.networks import OutputHead
 
         cfg = bones_config()
         rng = np.random.default_rng(4)
@@ -207,15 +207,15 @@ class TestTorch:
         assert np.abs(got - want).max() < 1e-6  # the same float32 operations in the same order
 
     def test_head_is_differentiable(self):
-        from model_runtime.networks_torch import OutputHead
+        from model_runtime.torch_backend.networks import OutputHead
 
         head = OutputHead(bones_config()).double()
         x = self.torch.rand(2, 3, 8, 25, dtype=self.torch.float64, requires_grad=True)
         assert self.torch.autograd.gradcheck(head, (x,), eps=1e-6, atol=1e-5)
 
     def test_generators_agree_on_a_bone_output_model(self):
-        from model_runtime.networks_torch import Generator
         from model_runtime.torch_backend import TorchGenerator
+        from model_runtime.torch_backend.networks import Generator
 
         cfg = bones_config()
         params = random_params(cfg, 9)

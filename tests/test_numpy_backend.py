@@ -127,8 +127,8 @@ def _assert_float32_close(got, want):
 @pytest.mark.parametrize("i", range(len(CONFIGS)))
 def test_parity_with_torch_on_random_configurations(i):
     torch = pytest.importorskip("torch")
-    from model_runtime.networks_torch import Generator
     from model_runtime.torch_backend import TorchGenerator
+    from model_runtime.torch_backend.networks import Generator
 
     torch.set_num_threads(1)
     cfg = GeneratorConfig(**CONFIGS[i])
@@ -158,8 +158,8 @@ def test_parity_property_over_small_configurations():
     torch = pytest.importorskip("torch")
     hyp = pytest.importorskip("hypothesis")
     st = hyp.strategies
-    from model_runtime.networks_torch import Generator
     from model_runtime.torch_backend import TorchGenerator
+    from model_runtime.torch_backend.networks import Generator
 
     torch.set_num_threads(1)
 

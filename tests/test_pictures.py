@@ -6,7 +6,7 @@ import zlib
 import numpy as np
 import pytest
 
-from model_runtime.pictures import (
+from model_runtime.train.pictures import (
     GLYPHS,
     draw_line,
     draw_text,

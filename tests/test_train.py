@@ -109,7 +109,7 @@ def test_resume_after_sigterm_matches_uninterrupted_run(tmp_path):
 
 def test_fast_critic_equals_discriminator():
     from model_runtime.config import GeneratorConfig
-    from model_runtime.networks_torch import Discriminator
+    from model_runtime.torch_backend.networks import Discriminator
     from model_runtime.train.fast_critic import FastCritic
 
     torch.manual_seed(0)
@@ -136,7 +136,7 @@ def test_fast_critic_equals_discriminator():
 
 
 def test_run_writes_log_checkpoint_and_pictures(tmp_path):
-    from model_runtime.pictures import read_png_size
+    from model_runtime.train.pictures import read_png_size
 
     tr = Trainer(opts(tmp_path, sample_every=4, steps=8), log=lambda *_: None)
     assert tr.run(progress=False) == "done"
@@ -158,7 +158,7 @@ def test_cgan_baseline_trains(tmp_path):
 
 
 def test_carry_forward_file_restarts_training_from_the_same_weights(tmp_path):
-    from model_runtime.export import write_carry_forward
+    from model_runtime.train.export import write_carry_forward
 
     tr = Trainer(opts(tmp_path, ema=0.5), log=lambda *_: None)
     tr.run(steps=4, progress=False)
@@ -184,7 +184,7 @@ def test_carry_forward_file_restarts_training_from_the_same_weights(tmp_path):
 
 
 def test_init_from_g_only_gives_a_wider_critic_a_fresh_start(tmp_path):
-    from model_runtime.export import write_carry_forward
+    from model_runtime.train.export import write_carry_forward
 
     tr = Trainer(opts(tmp_path), log=lambda *_: None)
     tr.run(steps=2, progress=False)
@@ -214,7 +214,7 @@ def test_d_warmup_trains_only_the_critic_first(tmp_path):
 
 
 def test_projection_starts_as_the_loaded_critic_learns_and_resumes_exactly(tmp_path):
-    from model_runtime.export import write_carry_forward
+    from model_runtime.train.export import write_carry_forward
 
     tr = Trainer(opts(tmp_path), log=lambda *_: None)
     tr.run(steps=2, progress=False)

@@ -33,17 +33,12 @@ REPO = Path(__file__).resolve().parents[1]
 #   chosen) and never imports DEV_ONLY code, so everything else runs in a Blender without torch.
 ADDON = "kinetic_gan_addon"
 VENDORED = ("model_runtime", "rigs")
-# Training, evaluation, benches, pictures and the command lines built on them: never shipped.
+# Training, evaluation, benches, pictures (all of model_runtime/train/) and the command lines built
+# on them: never shipped.
 # (The batch renderer's `bench` commands ship: they run from an installed extension too.)
 DEV_ONLY = (
     "kinetic_gan_addon/bench.py",
     "model_runtime/train/",
-    "model_runtime/metrics/",
-    "model_runtime/evaluate.py",
-    "model_runtime/baselines.py",
-    "model_runtime/export.py",
-    "model_runtime/bench.py",
-    "model_runtime/pictures.py",
     "model_runtime/data/preview.py",
     "model_runtime/data/__main__.py",
     "model_runtime/compose/__main__.py",
@@ -51,12 +46,8 @@ DEV_ONLY = (
 )
 # The optional torch inference backend (preferences: backend "torch"; .pth files read with torch
 # where it is installed): shipped, imports torch. TorchGenerator uses the trainable networks'
-# output head, so networks_torch ships as part of it.
-TORCH_BACKEND = (
-    "model_runtime/torch_backend.py",
-    "model_runtime/pth_torch.py",
-    "model_runtime/networks_torch.py",
-)
+# output head, so the networks ship as part of it.
+TORCH_BACKEND = ("model_runtime/torch_backend/",)
 IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*_test.py", "test_*.py")
 
 

@@ -22,7 +22,7 @@ from . import DEFAULT_OVERLAP, compose, frame_steps
 def bench(model: str = "default", data: str = "", seconds: float = 10.0, seed: int = 0) -> dict:
     """Seam continuity, long-walk root speed, seam skating and speed of :func:`compose`."""
     from .. import load_generator
-    from ..metrics.kinematics import foot_skating
+    from ..train.metrics.kinematics import foot_skating
 
     g = load_generator(model, backend="numpy")
     fps = float(g.config.fps)

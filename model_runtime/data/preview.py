@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 
-from ..pictures import draw_line, draw_text, write_png
+from ..train.pictures import draw_line, draw_text, write_png
 from .dataset import to_metres
 from .ntu25 import LEFT, PARENTS, RIGHT
 from .windows import facing_angle, rotate_z

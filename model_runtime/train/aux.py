@@ -21,7 +21,7 @@ class AuxClassifier:
     """The classifier, its optimiser and the two losses."""
 
     def __init__(self, n_classes: int, channels: int, skeleton: str, device, lr: float, betas):
-        from ..metrics.classifier import ActionClassifier
+        from .metrics.classifier import ActionClassifier
 
         self.net = ActionClassifier(n_classes, channels, skeleton).to(device)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=lr, betas=betas)

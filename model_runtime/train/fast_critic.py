@@ -27,7 +27,7 @@ LRELU = 0.2
 
 
 class FastCritic:
-    """Callable ``(x (N, C, T, V), labels (N,)) -> (N, 1)`` over a ``networks_torch.Discriminator``."""
+    """Callable ``(x (N, C, T, V), labels (N,)) -> (N, 1)`` over a ``torch_backend.networks.Discriminator``."""
 
     def __init__(self, D: nn.Module):
         self.D = D

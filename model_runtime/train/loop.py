@@ -96,12 +96,12 @@ def build_models(opts: TrainOptions, data: dict) -> tuple[nn.Module, nn.Module, 
     n, c, t, v = data["x"].shape
     k = len(data["class_names"])
     if opts.arch == "cgan":
-        from ..baselines import CGANConfig, CGANDiscriminator, CGANGenerator
+        from .baselines import CGANConfig, CGANDiscriminator, CGANGenerator
 
         cfg = CGANConfig(n_classes=k, latent_dim=opts.latent_dim, channels=c, t_size=t, n_joints=v)
         return CGANGenerator(cfg), CGANDiscriminator(cfg), json.dumps(cfg.to_dict())
     from ..config import GeneratorConfig
-    from ..networks_torch import Discriminator, Generator
+    from ..torch_backend.networks import Discriminator, Generator
 
     norm_min, norm_max = data["norm_min"], data["norm_max"]
     if isinstance(norm_min, list) and len(norm_min) == 1:

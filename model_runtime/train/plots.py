@@ -14,8 +14,8 @@ import torch
 
 from ..motion_head import to_joints as motion_to_joints
 from ..normalisation import to_metres
-from ..pictures import draw_line, draw_text, format_tick, text_size, write_png
 from ..skeletons import skeleton_for_joints
+from .pictures import draw_line, draw_text, format_tick, text_size, write_png
 
 PALETTE = {
     "d_loss": (200, 40, 40),

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .pth_reader import check_state_dict
-from .safetensors_io import CheckpointError
+from ..pth_reader import check_state_dict
+from ..safetensors_io import CheckpointError
 
 
 def read_pth_torch(path) -> dict[str, np.ndarray]:

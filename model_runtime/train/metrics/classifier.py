@@ -22,8 +22,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from ..atomic import atomic_write
-from ..graph import Graph
+from ...atomic import atomic_write
+from ...graph import Graph
 
 __all__ = [
     "ActionClassifier",

@@ -1,6 +1,6 @@
 """Export a trained generator to our checkpoint format (torch in, numpy-loadable out).
 
-``python -m model_runtime.export runs/cmu/last.pt models/cmu_default.safetensors``
+``python -m model_runtime.train.export runs/cmu/last.pt models/cmu_default.safetensors``
 
 Reads a training checkpoint (``last.pt``) or a carry-forward weights file, takes the EMA copy of
 G when the run kept one (``--raw`` takes the raw G), computes the truncation centres once
@@ -23,16 +23,16 @@ from pathlib import Path
 
 import torch
 
-from .checkpoint import save_checkpoint
-from .config import GeneratorConfig
+from ..checkpoint import save_checkpoint
+from ..config import GeneratorConfig
 
 __all__ = ["export_generator", "generator_from_run"]
 
 
 def generator_from_run(path: str | Path, raw: bool = False):
     """The torch ``Generator`` (eval mode) stored in a training or carry-forward file."""
-    from .networks_torch import Generator
-    from .train.state import load_carry_forward
+    from ..torch_backend.networks import Generator
+    from .state import load_carry_forward
 
     st = load_carry_forward(path)
     if st.get("arch", "kinetic") != "kinetic":
@@ -67,7 +67,7 @@ def export_generator(
 def write_carry_forward(src: str | Path, dst: str | Path) -> Path:
     """Strip a training checkpoint to its G / D (EMA G, critic projection) weights: the file that is
     committed so a later run can continue training (``--init-from``); no optimiser state."""
-    from .train.state import CARRY_FORMAT, atomic_save, load_carry_forward
+    from .state import CARRY_FORMAT, atomic_save, load_carry_forward
 
     st = load_carry_forward(src)
     keep = ("step", "arch", "options_json", "model_config_json", "G", "D", "G_ema", "proj", "aux")
@@ -78,7 +78,7 @@ def write_carry_forward(src: str | Path, dst: str | Path) -> Path:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(
-        prog="python -m model_runtime.export", description=__doc__.split("\n")[0]
+        prog="python -m model_runtime.train.export", description=__doc__.split("\n")[0]
     )
     p.add_argument("src", help="training checkpoint (last.pt) or carry-forward weights file")
     p.add_argument("dst", help="output .safetensors")

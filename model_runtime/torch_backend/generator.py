@@ -1,8 +1,8 @@
-"""The torch side of inference: a fast eval backend (``.pth`` loading is in ``pth_torch``).
+"""The torch side of inference: a fast eval backend (``.pth`` loading is in ``torch_backend.pth``).
 
 ``TorchGenerator`` runs the same rearranged eval-mode computation as ``numpy_backend`` (folded
 BatchNorm, linear steps at input resolution, joints-first layout) with torch kernels; the
-trainable reference network is ``networks_torch.Generator``.
+trainable reference network is ``torch_backend.networks.Generator``.
 """
 
 from __future__ import annotations
@@ -12,17 +12,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .checkpoint import save_checkpoint
-from .config import GeneratorConfig
-from .networks_torch import OutputHead
-from .numpy_backend import LRELU, NumpyGenerator
-from .sampling import as_w_mean, class_w_mean, truncation_centre
+from ..checkpoint import save_checkpoint
+from ..config import GeneratorConfig
+from ..numpy_backend import LRELU, NumpyGenerator
+from ..sampling import as_w_mean, class_w_mean, truncation_centre
+from .networks import OutputHead
 
 
 def export_generator(
     generator, path, w_mean=None, n_w_mean: int = 1000, seed: int = 0, metadata=None
 ) -> Path:
-    """Save a ``networks_torch.Generator`` in our format; when ``w_mean`` is not given, the
+    """Save a ``torch_backend.networks.Generator`` in our format; when ``w_mean`` is not given, the
     generator's own is used, else per-class centres are computed (``n_w_mean`` draws)."""
     if w_mean is None:
         w_mean = (
@@ -168,7 +168,7 @@ class TorchGenerator:
 
     @torch.inference_mode()
     def compute_w_mean(self, n: int = 1000, seed: int | None = 0, z=None) -> np.ndarray:
-        from .sampling import w_mean_inputs
+        from ..sampling import w_mean_inputs
 
         if z is None:
             z = w_mean_inputs(n, self.config.mapping_dim, seed)
@@ -194,7 +194,7 @@ class TorchGenerator:
 
     @torch.inference_mode()
     def forward(self, z, labels, noise=None, psi: float = 1.0, w_mean=None, return_blocks=False):
-        """Generate ``(N, C, T, V)`` float32 numpy (see ``networks_torch.Generator.forward``)."""
+        """Generate ``(N, C, T, V)`` float32 numpy (see ``torch_backend.networks.Generator.forward``)."""
         w = self._mapping(z, labels)
         if psi != 1.0:
             c = self.config

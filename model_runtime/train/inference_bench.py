@@ -1,4 +1,4 @@
-"""Throughput of the generator backends: ``python -m model_runtime.bench``.
+"""Throughput of the generator backends: ``python -m model_runtime.train.inference_bench``.
 
 Prints samples/s of the numpy and the torch backend at batch 1, 32 and 256, and the cost of one
 truncated call. For reference on the same machine and load it also times the trainable torch
@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .checkpoint import load_checkpoint
-from .config import GeneratorConfig
-from .numpy_backend import NumpyGenerator
-from .sampling import draw_inputs
+from ..checkpoint import load_checkpoint
+from ..config import GeneratorConfig
+from ..numpy_backend import NumpyGenerator
+from ..sampling import draw_inputs
 
 FIXTURE = (
     Path(__file__).resolve().parents[2] / "shared/fixtures/kinetic_gan_reference/ntu60_mlp4_t64.pth"
@@ -41,7 +41,7 @@ def _best(fn, repeats: int) -> float:
 
 
 def _random_params(cfg: GeneratorConfig) -> dict[str, np.ndarray]:
-    from .architecture import generator_param_shapes
+    from ..architecture import generator_param_shapes
 
     rng = np.random.default_rng(0)
     out = {}
@@ -79,7 +79,9 @@ def _authors_order(module, z, labels, noise):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m model_runtime.bench", description=__doc__)
+    ap = argparse.ArgumentParser(
+        prog="python -m model_runtime.train.inference_bench", description=__doc__
+    )
     ap.add_argument("--model", default=str(FIXTURE), help="checkpoint (.pth or .safetensors)")
     ap.add_argument("--batches", default="1,32,256")
     ap.add_argument("--repeats", type=int, default=7)
@@ -106,8 +108,8 @@ def main(argv=None) -> int:
     try:
         import torch
 
-        from .networks_torch import Generator
-        from .torch_backend import TorchGenerator
+        from ..torch_backend import TorchGenerator
+        from ..torch_backend.networks import Generator
 
         if args.threads:
             torch.set_num_threads(args.threads)

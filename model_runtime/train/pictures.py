@@ -14,7 +14,7 @@ import zlib
 
 import numpy as np
 
-from .atomic import atomic_write
+from ..atomic import atomic_write
 
 GLYPH_W, GLYPH_H = 5, 7
 ADVANCE = GLYPH_W + 1  # one blank column between characters

@@ -1,6 +1,6 @@
 """Evaluate generators against the real data: a metrics table (markdown) and a json file.
 
-``python -m model_runtime.evaluate --model models/cmu_default.safetensors --data data/cmu_ntu25.npz --split test``
+``python -m model_runtime.train.evaluate --model models/cmu_default.safetensors --data data/cmu_ntu25.npz --split test``
 
 Rows:
 - ``real train vs test``: the floor; the real train windows compared with the held-out test
@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..normalisation import to_metres, to_normalised
 from .metrics import EvalContext, calc_metrics, list_metrics
 from .metrics.mmd import bandwidths
-from .normalisation import to_metres, to_normalised
 
 DEFAULT_CLASSIFIER = Path(__file__).resolve().parent.parent / "models" / "cmu_eval_classifier.pt"
 
@@ -87,7 +87,7 @@ def generate_clips(model: str, labels: np.ndarray, psi: float = 1.0, backend: st
         out, cfg = _generate_from_run(p, labels, psi, seed, batch, raw)
         how = f"run checkpoint, {kind} (torch)"
     else:
-        from . import load_generator
+        from .. import load_generator
 
         g = load_generator(model, backend=backend)
         out = np.concatenate([
@@ -100,7 +100,7 @@ def generate_clips(model: str, labels: np.ndarray, psi: float = 1.0, backend: st
     if getattr(cfg, "output", "joints") == "bones":
         if norm is None:
             raise ValueError(f"{model}: a bone-output model's clips need the data's norm_min/max")
-        from .motion_head import to_joints
+        from ..motion_head import to_joints
 
         out = to_normalised(to_joints(out, cfg), *norm)
     return out, how
@@ -108,7 +108,7 @@ def generate_clips(model: str, labels: np.ndarray, psi: float = 1.0, backend: st
 
 def _is_train_file(p: Path) -> bool:
     try:
-        from .train.state import load_carry_forward
+        from .state import load_carry_forward
 
         load_carry_forward(p)
         return True
@@ -121,7 +121,7 @@ def _generate_from_run(
 ) -> tuple[np.ndarray, object]:
     import torch
 
-    from .train.state import load_carry_forward
+    from .state import load_carry_forward
 
     st = load_carry_forward(p)
     if st["arch"] == "cgan":
@@ -202,8 +202,8 @@ def comparison_sheet(data: dict, model: str, out: str | Path, per_class: int = 2
     """PNG: per class, ``per_class`` rows of [a real ``split`` window | a generated clip], each
     as ``frames`` stick figures (the data preview's view and colours: left limbs orange, right
     blue)."""
-    from .data.preview import BG, CELL_H, CELL_W, FLOOR, LABEL_H, TEXT, draw_figure
-    from .data.windows import facing_angle, rotate_z
+    from ..data.preview import BG, CELL_H, CELL_W, FLOOR, LABEL_H, TEXT, draw_figure
+    from ..data.windows import facing_angle, rotate_z
     from .pictures import draw_text, write_png
 
     k = len(data["class_names"])
@@ -306,7 +306,7 @@ def evaluate(args) -> dict:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(
-        prog="python -m model_runtime.evaluate", description=__doc__.split("\n")[0]
+        prog="python -m model_runtime.train.evaluate", description=__doc__.split("\n")[0]
     )
     p.add_argument("--model", action="append", default=[], help="model file (repeatable)")
     p.add_argument("--name", action="append", help="row name for each --model (repeatable)")

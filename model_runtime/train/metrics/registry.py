@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..normalisation import to_metres
-from ..skeletons import get_skeleton
+from ...normalisation import to_metres
+from ...skeletons import get_skeleton
 from . import fid as _fid
 from . import kinematics as _kin
 from . import mmd as _mmd

@@ -20,12 +20,12 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .architecture import T_KERNEL, K, discriminator_blocks, generator_blocks
-from .config import GeneratorConfig
-from .graph import Graph
-from .motion_head import EPS as HEAD_EPS
-from .motion_head import ROOT
-from .sampling import as_w_mean, class_w_mean, w_mean_inputs
+from ..architecture import T_KERNEL, K, discriminator_blocks, generator_blocks
+from ..config import GeneratorConfig
+from ..graph import Graph
+from ..motion_head import EPS as HEAD_EPS
+from ..motion_head import ROOT
+from ..sampling import as_w_mean, class_w_mean, w_mean_inputs
 
 LRELU = 0.2
 SMALL_PLANE = 20  # T * V up to which a 1x1 convolution runs as a matmul
