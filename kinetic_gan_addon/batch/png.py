@@ -1,7 +1,8 @@
-"""A small PNG writer/reader for 8-bit RGB images and the data set's contact sheet (no bpy).
+"""A small PNG writer/reader for 8-bit RGB images, 8- and 16-bit grey label images (masks,
+depth) and the data set's contact sheet (no bpy).
 
-The reader handles what this module writes (8-bit RGB or RGBA, row filters None/Sub/Up, no
-interlacing).
+The reader handles what this module writes (8-bit RGB or RGBA, 8- or 16-bit grey, row filters
+None/Sub/Up, no interlacing).
 """
 
 import struct
@@ -20,13 +21,24 @@ def _chunk(kind: bytes, data: bytes) -> bytes:
 
 
 def encode(image: np.ndarray) -> bytes:
-    """(H, W, 3) uint8 → PNG bytes."""
+    """(H, W, 3) uint8 (RGB), or (H, W) uint8 / uint16 (grey) → PNG bytes."""
+    image = np.asarray(image)
+    if image.ndim == 2 and image.dtype in (np.uint8, np.uint16):
+        h, w = image.shape
+        bits = 8 * image.dtype.itemsize
+        data = np.ascontiguousarray(image, dtype=">u2" if bits == 16 else np.uint8)
+        rows = np.concatenate([np.zeros((h, 1), np.uint8), data.view(np.uint8).reshape(h, -1)], 1)
+        ihdr = struct.pack(">IIBBBBB", w, h, bits, 0, 0, 0, 0)
+        return _png(ihdr, rows)
     img = np.ascontiguousarray(image, dtype=np.uint8)
-    h, w, c = img.shape
-    if c != 3:
-        raise ValueError(f"expected (H, W, 3), got {img.shape}")
+    if img.ndim != 3 or img.shape[2] != 3:
+        raise ValueError(f"expected (H, W, 3) RGB or (H, W) uint8/uint16 grey, got {img.shape}")
+    h, w, _ = img.shape
     rows = np.concatenate([np.zeros((h, 1), np.uint8), img.reshape(h, w * 3)], axis=1)
-    ihdr = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
+    return _png(struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0), rows)
+
+
+def _png(ihdr: bytes, rows: np.ndarray) -> bytes:
     return (
         _SIG
         + _chunk(b"IHDR", ihdr)
@@ -40,7 +52,7 @@ def write(path: Path, image: np.ndarray) -> Path:
 
 
 def read(path: Path) -> np.ndarray:
-    """PNG file → (H, W, 3) uint8 (alpha dropped)."""
+    """PNG file → (H, W, 3) uint8 (alpha dropped), or (H, W) uint8 / uint16 for grey."""
     data = Path(path).read_bytes()
     if not data.startswith(_SIG):
         raise ValueError(f"{path}: not a PNG file")
@@ -55,9 +67,12 @@ def read(path: Path) -> np.ndarray:
             idat += body
         pos += 12 + length
     w, h, depth, ctype, _, _, interlace = header
-    if depth != 8 or ctype not in (2, 6) or interlace:
-        raise ValueError(f"{path}: only 8-bit RGB/RGBA non-interlaced PNGs are supported")
-    bpp = 3 if ctype == 2 else 4
+    grey = ctype == 0 and depth in (8, 16)
+    if not (grey or (depth == 8 and ctype in (2, 6))) or interlace:
+        raise ValueError(
+            f"{path}: only 8-bit RGB/RGBA and 8/16-bit grey non-interlaced PNGs are supported"
+        )
+    bpp = depth // 8 if grey else 3 if ctype == 2 else 4
     raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + w * bpp)
     filters = raw[:, 0]
     if np.any(filters > 2):
@@ -69,6 +84,9 @@ def read(path: Path) -> np.ndarray:
             out[y] = (np.cumsum(row, axis=0) & 255).reshape(-1)
         elif filters[y] == 2 and y > 0:  # Up
             out[y] = (out[y] + out[y - 1]) & 255
+    if grey:
+        pixels = out.astype(np.uint8).reshape(h, w * bpp)
+        return pixels.view(">u2").astype(np.uint16) if bpp == 2 else pixels
     return out.reshape(h, w, bpp)[..., :3].astype(np.uint8)
 
 
