@@ -137,15 +137,15 @@ def test_mesh_joints_project_onto_the_labels(staged):
     assert set(bands) == set(J)
     coef = {n: body.joint_coefficients(built.vertices[i], rest_j[J[n]]) for n, i in bands.items()}
     item = plan.build_plan(spec, ["walk", "jump", "run"], [0])[0]
-    (view,) = clipdata.clip_cameras(item, joints, spec.resolution)
-    labels_2d, _, _ = project(joints, view.K, view.extrinsic, *spec.resolution)
+    (view,) = clipdata.clip_cameras(item, joints, spec.render.resolution)
+    labels_2d, _, _ = project(joints, view.K, view.extrinsic, *spec.render.resolution)
     worst = 0.0
     for t in range(len(joints)):
         stage.scene.frame_set(t + 1)
         v = _evaluated_vertices(stage.body)
         mesh_j = np.array([coef[n] @ v[bands[n]] for n in rigs.NTU_JOINTS])
         np.testing.assert_allclose(mesh_j, joints[t], atol=1e-3)  # metres (float32 vertices)
-        uv, _, _ = project(mesh_j[None], view.K, view.extrinsic, *spec.resolution)
+        uv, _, _ = project(mesh_j[None], view.K, view.extrinsic, *spec.render.resolution)
         worst = max(worst, float(np.abs(uv[0] - labels_2d[t]).max()))
     assert worst < 0.1  # pixels (the requirement is 1)
     # the rendered frame shows the body at its labelled joints (not the backdrop or floor)

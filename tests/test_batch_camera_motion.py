@@ -105,7 +105,7 @@ def test_labels_follow_a_moving_camera_in_every_rendered_frame(tmp_path):
                            "motion": {"classes": ["walk"], "frames": 12, "seed": 5},
                            "render": {"resolution": [64, 48]}, "outputs": {"video": "none"},
                            "cameras": cams}, tmp_path / "spec.toml")  # fmt: skip
-    g = model_runtime.load_generator(spec.model)
+    g = model_runtime.load_generator(spec.model.path)
     (item,) = build_plan(spec, list(g.classes), check_classes(spec, list(g.classes)))
     try:
         worker.render_clip(item, tmp_path / "out", spec)
@@ -120,9 +120,9 @@ def test_labels_follow_a_moving_camera_in_every_rendered_frame(tmp_path):
         uv = np.load(clip / "joints2d_C001.npy")
         sc, cam = stage.scene, stage.cameras[0]
         stage.aim(0, ext, cam_label["focal_length_mm"])
-        w, h = spec.resolution
+        w, h = spec.render.resolution
         checked = 0
-        for t in range(spec.frames):
+        for t in range(spec.motion.frames):
             sc.frame_set(t + 1)
             for v in range(25):
                 p = world_to_camera_view(sc, cam, Vector(joints[t, v].tolist()))
@@ -135,17 +135,3 @@ def test_labels_follow_a_moving_camera_in_every_rendered_frame(tmp_path):
         assert cam.animation_data is None or cam.animation_data.action is None
     finally:
         worker._WORKERS.clear()
-
-
-def test_every_camera_field_is_documented_and_in_the_full_example():
-    from pathlib import Path
-
-    from kinetic_gan_addon.batch.spec import CAMERA_FIELDS, parse_spec
-
-    repo = Path(__file__).resolve().parents[1]
-    row = next(s for s in (repo / "docs" / "BATCH.md").read_text().splitlines()
-               if s.startswith("| `[[cameras]]`"))  # fmt: skip
-    assert [f for f in CAMERA_FIELDS if f"`{f}`" not in row] == []
-    full = (repo / "examples" / "full.toml").read_text()
-    assert [f for f in CAMERA_FIELDS if f"\n{f} =" not in full] == []
-    assert parse_spec(repo / "examples" / "full.toml").cameras[2].shake_hz == 1.0

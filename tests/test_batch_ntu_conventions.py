@@ -87,7 +87,7 @@ def written(tmp_path_factory):
         drawn = motion.plausible_clip_joints(
             g, info, item.class_id, item.seed, item.psi, item.frames, item.fps
         )
-        views = clipdata.clip_cameras(item, drawn.joints, spec.resolution)
+        views = clipdata.clip_cameras(item, drawn.joints, spec.render.resolution)
         out = root / name.replace(".toml", "")
         out.mkdir()
         clipdata.write_clip_data(
@@ -243,19 +243,19 @@ def demo_set(tmp_path_factory):
         drawn = motion.plausible_clip_joints(
             g, info, item.class_id, item.seed, item.psi, item.frames, item.fps
         )
-        views = clipdata.clip_cameras(item, drawn.joints, spec.resolution)
+        views = clipdata.clip_cameras(item, drawn.joints, spec.render.resolution)
         folder = out / "clips" / item.name
         folder.mkdir(parents=True)
         clipdata.write_clip_data(
             folder, item, spec, info, drawn.joints, views, {"kind": "mannequin"}, "X", drawn=drawn
         )
-    pyskl.write(out, [it.name for it in items], spec.val_fraction)
+    pyskl.write(out, [it.name for it in items], spec.dataset.val_fraction)
     return out, spec, items
 
 
 def test_stock_split_names_are_there_and_not_empty(demo_set):
     out, spec, items = demo_set
-    assert len(items) == 4 and spec.val_fraction == 0.2
+    assert len(items) == 4 and spec.dataset.val_fraction == 0.2
     for name in (pyskl.FILE_2D, pyskl.FILE_3D):
         ann = pickle.loads((out / name).read_bytes())
         videos = {a["frame_dir"] for a in ann["annotations"]}

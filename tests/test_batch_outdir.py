@@ -139,14 +139,15 @@ def test_reuse_with_a_new_spec_until_a_clip_is_finished(prepared, tmp_path):
     record = out / driver.SPEC_RECORD
     record.write_text("not json {", encoding="utf-8")  # damaged, no clip finished: rewritten
     driver.open_out_dir(out, prepared, sys.stderr)
-    assert json.loads(record.read_text())["seed"] == 7
+    assert json.loads(record.read_text())["motion"]["seed"] == 7
     old = json.loads(record.read_text())
-    record.write_text(json.dumps({**old, "psi": [9.0, 9.0]}), encoding="utf-8")
+    other = {**old, "motion": {**old["motion"], "psi": [9.0, 9.0]}}
+    record.write_text(json.dumps(other), encoding="utf-8")
     driver.open_out_dir(out, prepared, sys.stderr)  # another spec, no clip finished: taken over
     assert json.loads(record.read_text()) == old
     manifest.append(out, {"clip": "S001P001R001A001", "files": []})
-    record.write_text(json.dumps({**old, "psi": [9.0, 9.0]}), encoding="utf-8")
-    with pytest.raises(driver.OutDirError, match=r"different spec \(differs in: psi\)"):
+    record.write_text(json.dumps(other), encoding="utf-8")
+    with pytest.raises(driver.OutDirError, match=r"different spec \(differs in: motion\.psi\)"):
         driver.open_out_dir(out, prepared, sys.stderr)
     record.write_bytes(b"\xff\xfe not json")
     with pytest.raises(driver.OutDirError, match="not JSON"):

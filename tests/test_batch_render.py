@@ -279,7 +279,7 @@ def test_2d_joints_match_world_to_camera_view(setup, tmp_path):
     from kinetic_gan_addon.batch.spec import check_classes
 
     spec = parse_spec(setup["spec"])
-    g = model_runtime.load_generator(spec.model)
+    g = model_runtime.load_generator(spec.model.path)
     items = build_plan(spec, list(g.classes), check_classes(spec, list(g.classes)))
     try:
         worker.render_clip(items[0], tmp_path, spec)
@@ -290,14 +290,14 @@ def test_2d_joints_match_world_to_camera_view(setup, tmp_path):
         labels = json.loads((clip / "labels.json").read_text())
         sc = stage.scene
         arm = stage.character
-        w, h = spec.resolution
+        w, h = spec.render.resolution
         J = rigs.J
         checked = 0
         for c, cam_label in enumerate(labels["cameras"]):
             uv = np.load(clip / f"joints2d_C{cam_label['index']:03d}.npy")
             stage.aim(c, np.array(cam_label["extrinsics"][0]), cam_label["focal_length_mm"])
             cam = stage.cameras[c]
-            for t in range(spec.frames):
+            for t in range(spec.motion.frames):
                 sc.frame_set(t + 1)
                 # the mannequin's evaluated bones sit on the labelled joints
                 for pb in arm.pose.bones:

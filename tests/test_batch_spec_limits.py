@@ -1,6 +1,7 @@
 """Every spec value is checked before anything is written: non-finite numbers, seeds, counts,
 frame rates; a dry run of any size is quick; a damaged manifest row is redone, not a crash."""
 
+import dataclasses
 import json
 import re
 import subprocess
@@ -122,7 +123,8 @@ def test_dry_run_of_a_huge_plan_is_quick(tmp_path, model):
 
 def test_plan_items_are_the_items_of_the_full_plan(tmp_path, model):
     spec = parse_spec(_spec(tmp_path, model, tail="\n[[cameras]]\njitter = { azimuth = 5 }\n"))
-    spec = type(spec)(**{**spec.__dict__, "clips_per_class": 7, "psi": (0.5, 1.0)})
+    motion = dataclasses.replace(spec.motion, clips_per_class=7, psi=(0.5, 1.0))
+    spec = dataclasses.replace(spec, motion=motion)
     full = build_plan(spec, ["walk", "jump", "run"], [2, 0])
     assert plan_items(spec, ["walk", "jump", "run"], [2, 0], [13, 0, 8]) == [
         full[13],

@@ -26,17 +26,18 @@ def write_spec(tmp_path, text, name="spec.toml"):
 
 def test_minimal_spec_defaults(tmp_path):
     spec = parse_spec(write_spec(tmp_path, MINIMAL))
-    assert spec.classes == ("walk", "jump")
-    assert spec.frames == 8 and spec.seed == 7 and spec.resolution == (64, 48)
+    m = spec.motion
+    assert m.classes == ("walk", "jump")
+    assert m.frames == 8 and m.seed == 7 and spec.render.resolution == (64, 48)
     assert [c.azimuth for c in spec.cameras] == [0.0, 45.0]
-    assert spec.model == "default" and spec.video == "mp4" and spec.fps == 30.0
+    assert spec.model.path == "default" and spec.outputs.video == "mp4" and m.fps == 30.0
     assert spec.cameras[0].distance > 0 and spec.cameras[0].jitter.azimuth == 0.0
 
 
 def test_default_cameras_are_three_ntu_views(tmp_path):
     spec = parse_spec(write_spec(tmp_path, "[motion]\nframes = 8\n"))
     assert [c.azimuth for c in spec.cameras] == [-45.0, 0.0, 45.0]
-    assert spec.resolution == (320, 240) and spec.engine == "BLENDER_WORKBENCH"
+    assert spec.render.resolution == (320, 240) and spec.render.engine == "BLENDER_WORKBENCH"
 
 
 @pytest.mark.parametrize(
@@ -290,7 +291,7 @@ def test_pyskl_split_is_stable():
 @pytest.mark.parametrize("path", sorted((REPO / "examples").glob("*.toml")), ids=lambda p: p.name)
 def test_examples_are_valid_specs(path):
     spec = parse_spec(path)
-    assert spec.frames >= 1 and spec.cameras
+    assert spec.motion.frames >= 1 and spec.cameras
 
 
 def test_blender_entry_finds_its_package(tmp_path):
@@ -341,6 +342,67 @@ def test_output_folder_of_another_spec_is_refused(tmp_path):
         driver._check_out_dir(out, parse_spec(write_spec(tmp_path, text)))
 
 
+def _flat(record: dict) -> dict:
+    """A spec.json record as versions before the spec's tables wrote it: every field at the top,
+    ``model`` the path and ``character_kind`` the kind."""
+    renamed = {("model", "path"): "model", ("character", "kind"): "character_kind"}
+    flat = {}
+    for table, value in record.items():
+        if isinstance(value, dict):
+            flat.update({renamed.get((table, k), k): v for k, v in value.items()})
+        else:
+            flat[table] = value
+    return flat
+
+
+def test_a_flat_record_of_an_older_version_is_the_same_spec(tmp_path):
+    from kinetic_gan_addon.batch import driver
+
+    (tmp_path / "m.safetensors").write_bytes(b"weights")
+    spec = parse_spec(write_spec(tmp_path, "[model]\npath = 'm.safetensors'\n\n" + MINIMAL))
+    out = tmp_path / "out"
+    out.mkdir()
+    driver._check_out_dir(out, spec)
+    record = out / driver.SPEC_RECORD
+    nested = json.loads(record.read_text())
+    assert nested["model"]["path"] == "m.safetensors" and nested["motion"]["seed"] == 7
+    manifest.append(out, {"clip": "S001P001R001A001", "files": []})  # a finished clip
+    record.write_text(json.dumps(_flat(nested)))
+    driver._check_out_dir(out, spec)  # the same spec: resumed, the record in today's shape
+    assert json.loads(record.read_text()) == nested
+    record.write_text(json.dumps({**_flat(nested), "seed": 8, "engine": "CYCLES"}))
+    with pytest.raises(driver.OutDirError, match=r"differs in: motion\.seed, render\.engine\)"):
+        driver._check_out_dir(out, spec)
+
+
+def test_docs_table_and_full_example_follow_the_schema():
+    """docs/BATCH.md's table of the spec is what the schema renders, and examples/full.toml has
+    every field of every table under that table: set, or commented out where the field's default
+    is none (a user character, the model's T, the engine's samples, sequences)."""
+    import dataclasses
+    import re
+
+    from kinetic_gan_addon.batch.spec import TABLES, schema_markdown
+
+    lines = (REPO / "docs" / "BATCH.md").read_text(encoding="utf-8").splitlines()
+    start = lines.index("| table | fields (default) |")
+    end = next(i for i in range(start, len(lines)) if not lines[i].startswith("|"))
+    assert "\n".join(lines[start:end]) + "\n" == schema_markdown()
+    full = REPO / "examples" / "full.toml"
+    sections: dict[str, str] = {}
+    table = ""
+    for line in full.read_text(encoding="utf-8").splitlines():
+        head = re.match(r"\[\[?(\w+)\]\]?$", line)
+        table = head[1] if head else table
+        sections[table] = sections.get(table, "") + line + "\n"
+    for name, (cls, _) in TABLES.items():
+        for f in dataclasses.fields(cls):
+            comment = "# " if f.default is None or f.default == () else ""
+            assert re.search(rf"^{comment}{f.name} =", sections.get(name, ""), re.M), (name, f.name)
+    spec = parse_spec(full)
+    assert spec.cameras[2].shake_hz == 1.0 and spec.motion.implausible == "redraw"
+
+
 def test_demo_spec_fits_the_bundled_model():
     """`make demo` needs the bundled model's classes and length (checked once the model exists)."""
     from kinetic_gan_addon.batch import driver
@@ -383,7 +445,7 @@ def test_implausible_draws_are_redrawn_deterministically(tmp_path):
 
 def test_implausible_option_is_checked(tmp_path):
     spec = parse_spec(write_spec(tmp_path, MINIMAL))
-    assert spec.implausible == "redraw"
+    assert spec.motion.implausible == "redraw"
     text = MINIMAL.replace("[motion]", '[motion]\nimplausible = "skip"')
     with pytest.raises(SpecError, match=r"implausible.*expected one of redraw, keep"):
         parse_spec(write_spec(tmp_path, text, "bad.toml"))

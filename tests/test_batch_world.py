@@ -65,7 +65,7 @@ def test_a_cycles_frame_is_backed_by_its_hdri(tmp_path):
                                "outputs": {"video": "png", "skeleton": False, "pyskl": False},
                                "cameras": [{"azimuth": 0, "elevation": 0}]},
                               tmp_path / "spec.toml")  # fmt: skip
-        g = model_runtime.load_generator(spec.model)
+        g = model_runtime.load_generator(spec.model.path)
         (item,) = build_plan(spec, list(g.classes), check_classes(spec, list(g.classes)))
         out = tmp_path / str(hdri)
         try:

@@ -96,7 +96,7 @@ def run(spec_path: Path | None, clips: int, out: Path | None, model: str = "defa
         w = worker.worker_for(p.spec)
         target.mkdir(parents=True, exist_ok=True)
         startup = time.perf_counter() - t0
-        previews = driver.preview_names(p.plan, p.spec.contact_sheet_clips)
+        previews = driver.preview_names(p.plan, p.spec.outputs.contact_sheet_clips)
         pipeline = bare = 0.0
         ratios = []  # per clip: pipeline time / bare engine time
         engine_start = w.render_seconds
@@ -113,11 +113,11 @@ def run(spec_path: Path | None, clips: int, out: Path | None, model: str = "defa
         driver.finish(target, p)
         pipeline += time.perf_counter() - start
     n = len(items)
-    frames = n * p.spec.frames * len(p.spec.cameras)
+    frames = n * p.spec.motion.frames * len(p.spec.cameras)
     return {
         "clips": n,
         "frames": frames,
-        "resolution": list(p.spec.resolution),
+        "resolution": list(p.spec.render.resolution),
         "engine": w.engine,
         "startup_s": round(startup, 3),
         "pipeline_s": round(pipeline, 3),

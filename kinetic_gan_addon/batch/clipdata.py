@@ -89,7 +89,7 @@ def _segments(item: PlanItem, info: ModelInfo) -> list[dict]:
 def labels(
     item: PlanItem, spec: Spec, info: ModelInfo, views: list[View], character: dict, engine: str
 ) -> dict:
-    w, h = spec.resolution
+    w, h = spec.render.resolution
     return {
         "version": LABELS_VERSION,
         "clip": item.name,
@@ -114,7 +114,7 @@ def labels(
         "character": character,
         "lighting": _lighting_label(item, engine),
         "engine": engine,
-        "engine_requested": spec.engine,
+        "engine_requested": spec.render.engine,
         "camera_convention": "opencv: x right, y down, z forward; pixel centres at integers",
         "cameras": [_camera_label(v) for v in views],
     }
@@ -165,7 +165,7 @@ def write_clip_data(
 ) -> list[str]:
     """Write the clip's label files into ``stage``; returns their names. ``drawn``: the
     :class:`motion.Drawn` the joints come from (its seed and redraw count are recorded)."""
-    w, h = spec.resolution
+    w, h = spec.render.resolution
     names = []
     lab = labels(item, spec, info, views, character, engine)
     (reach,) = model_runtime.reach(joints)
@@ -197,9 +197,9 @@ def write_clip_data(
             files.write_npy(stage / f"rig_joints2d_{c}.npy", ruv.astype(np.float32), False)
             files.write_npy(stage / f"rig_joints2d_{c}_inframe.npy", rin, False)
             names += [f"rig_joints2d_{c}.npy", f"rig_joints2d_{c}_inframe.npy"]
-        if spec.skeleton:
+        if spec.outputs.skeleton:
             fname = f"{view.name}.skeleton"
-            text = skeleton_text(joints, view, uv, in_frame, fname, spec.skeleton_pixels)
+            text = skeleton_text(joints, view, uv, in_frame, fname, spec.outputs.skeleton_pixels)
             files.write_bytes(stage / fname, text.encode("ascii"), False)
             names.append(fname)
     return names

@@ -27,7 +27,7 @@ import numpy as np
 from . import files, limits, manifest, motion, png, pyskl
 from .plan import PlanItem, build_plan, estimate_seconds, parse_shard, plan_items, shard
 from .progress import Progress
-from .spec import Spec, SpecError, check_classes, parse_spec
+from .spec import Spec, SpecError, check_classes, nested_record, parse_spec
 
 SPEC_RECORD = "spec.json"
 CONTACT_SHEET = "contact_sheet.png"
@@ -110,7 +110,7 @@ def prepare(spec_path: str | Path, shard_text: str | None = None, full: bool = T
     motion.check_length(spec, info)
     i, n = parse_shard(shard_text) if shard_text is not None else (1, 1)
     if not full:
-        total = len(class_ids) * spec.clips_per_class
+        total = len(class_ids) * spec.motion.clips_per_class
         indices = range(i - 1, total, n)
         shown = plan_items(spec, info.class_names, class_ids, indices[:DRY_RUN_SHOWN])
         return Prepared(spec, info, [], shown, n_plan=total, n_mine=len(indices))
@@ -122,13 +122,13 @@ def prepare(spec_path: str | Path, shard_text: str | None = None, full: bool = T
 def describe(p: Prepared, stream=sys.stdout) -> None:
     """The ``--dry-run`` report: clips, cameras, frames and an estimate of the time."""
     spec = p.spec
-    w, h = spec.resolution
-    n_frames = p.n_mine * spec.frames * len(spec.cameras)
+    m, w, h = spec.motion, *spec.render.resolution
+    n_frames = p.n_mine * m.frames * len(spec.cameras)
     print(f"spec      {spec.path}", file=stream)
-    print(f"model     {spec.model} (classes: {', '.join(p.info.class_names)})", file=stream)
+    print(f"model     {spec.model.path} (classes: {', '.join(p.info.class_names)})", file=stream)
     print(
-        f"clips     {p.n_mine} of {p.n_plan} ({spec.clips_per_class} per class), "
-        f"{len(spec.cameras)} cameras, {spec.frames} frames at {spec.fps:g} fps, {w}x{h}, {spec.engine}",
+        f"clips     {p.n_mine} of {p.n_plan} ({m.clips_per_class} per class), "
+        f"{len(spec.cameras)} cameras, {m.frames} frames at {m.fps:g} fps, {w}x{h}, {spec.render.engine}",
         file=stream,
     )
     for item in p.mine:
@@ -152,11 +152,26 @@ def preview_names(plan: list[PlanItem], count: int) -> set[str]:
 
 
 def _spec_record(spec: Spec) -> dict:
-    """The resolved spec plus the model file's SHA-256 (a retrained "default" is another spec)."""
+    """The resolved spec, a table per TOML table (``{"motion": {"seed": 0, …}, …}``), plus the
+    model file's SHA-256 (a retrained "default" is another spec)."""
     d = dataclasses.asdict(spec)
     d.pop("path")
     d["model_sha256"] = files.sha256(motion.model_file(spec))
     return json.loads(json.dumps(d))
+
+
+def _differences(have, want: dict, prefix: str = "") -> list[str]:
+    """The fields in which a record differs from ``want``, by dotted name (``motion.seed``)."""
+    if not isinstance(have, dict):
+        return [prefix + k for k in sorted(want)]
+    out = []
+    for k in sorted(set(have) | set(want)):
+        a, b = have.get(k), want.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _differences(a, b, f"{prefix}{k}.")
+        elif a != b:
+            out.append(prefix + k)
+    return out
 
 
 def _legacy_record(out: Path) -> bool:
@@ -209,20 +224,18 @@ def _check_out_dir(out: Path, spec: Spec) -> None:
         except ValueError:
             have = None
         if have != want:
-            if manifest.read(out):
+            # a flat record of an older version: the same spec is the same data set (and
+            # the record is rewritten in today's shape)
+            have = nested_record(have)
+            if have != want and manifest.read(out):
                 if have is None:
                     raise OutDirError(
                         f"{record}: not a spec record (not JSON) in a folder with finished "
                         "clips; use a new --out folder"
                     )
-                changed = sorted(
-                    k
-                    for k in set(have) | set(want)
-                    if not isinstance(have, dict) or have.get(k) != want.get(k)
-                )
                 raise OutDirError(
                     f"{out} holds a data set made from a different spec (differs in: "
-                    f"{', '.join(changed)}); use a new --out folder"
+                    f"{', '.join(_differences(have, want))}); use a new --out folder"
                 )
             files.write_json(record, want)
     else:
@@ -260,7 +273,8 @@ def open_out_dir(out: Path, p: Prepared, stream) -> tuple[list[PlanItem], int, l
     todo = [
         it for it in p.mine if not (it.name in rows and manifest.row_is_valid(out, rows[it.name]))
     ]
-    previews = preview_names(p.plan, p.spec.contact_sheet_clips if p.spec.contact_sheet else 0)
+    outputs = p.spec.outputs
+    previews = preview_names(p.plan, outputs.contact_sheet_clips if outputs.contact_sheet else 0)
     return todo, len(p.mine) - len(todo), previews
 
 
@@ -270,9 +284,9 @@ def finish(out: Path, p: Prepared) -> list[Path]:
     if not manifest.finalize(out, names):
         return []
     written = [manifest.path_of(out)]
-    if p.spec.pyskl:
-        written += pyskl.write(out, names, p.spec.val_fraction)
-    if p.spec.contact_sheet:
+    if p.spec.outputs.pyskl:
+        written += pyskl.write(out, names, p.spec.dataset.val_fraction)
+    if p.spec.outputs.contact_sheet:
         tiles = [
             png.read(out / "clips" / n / "preview.png")
             for n in names
@@ -292,7 +306,7 @@ def render(spec_path, out, shard_text=None, stream=sys.stderr) -> dict:
     engine_worker = worker.worker_for(p.spec)  # builds the scene: checks the character file
     out = Path(out)
     todo, skipped, previews = open_out_dir(out, p, stream)
-    frames_per_clip = p.spec.frames * len(p.spec.cameras)
+    frames_per_clip = p.spec.motion.frames * len(p.spec.cameras)
     progress = Progress(len(todo), frames_per_clip, stream)
     if skipped:
         print(f"{skipped} clip(s) already finished, skipped", file=stream)

@@ -5,6 +5,7 @@ Run by the driver right after parsing, before the model is loaded and long befor
 written; a violation is a :class:`~.spec.SpecError` naming the file, the field and the line.
 """
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -34,6 +35,7 @@ def _reader(spec: Spec) -> _Reader:
 def check_spec(spec: Spec) -> None:
     """Raise :class:`SpecError` for the first value out of range (see the module docstring)."""
     r = _reader(spec)
+    m = spec.motion
 
     def finite(table: str, key: str, values, lo: float = -math.inf, hi: float = math.inf):
         vals = values if isinstance(values, tuple | list) else (values,)
@@ -48,52 +50,55 @@ def check_spec(spec: Spec) -> None:
                     table, key, f"expected {bounds}, got {list(vals) if len(vals) > 1 else v}"
                 )
 
-    if not 0 <= spec.seed <= MAX_SEED:
-        raise r.error("motion", "seed", f"expected an integer from 0 to 2**48, got {spec.seed}")
-    if spec.clips_per_class > MAX_CLIPS_PER_CLASS:
+    if not 0 <= m.seed <= MAX_SEED:
+        raise r.error("motion", "seed", f"expected an integer from 0 to 2**48, got {m.seed}")
+    if m.clips_per_class > MAX_CLIPS_PER_CLASS:
         raise r.error(
             "motion",
             "clips_per_class",
-            f"expected at most {MAX_CLIPS_PER_CLASS:,}, got {spec.clips_per_class:,}",
+            f"expected at most {MAX_CLIPS_PER_CLASS:,}, got {m.clips_per_class:,}",
         )
-    if spec.seed + spec.clips_per_class - 1 > MAX_SEED:
+    if m.seed + m.clips_per_class - 1 > MAX_SEED:
         raise r.error("motion", "seed", "seed + clips_per_class − 1 must stay within 2**48")
-    finite("motion", "psi", spec.psi, 0.0, MAX_PSI)
-    finite("motion", "fps", spec.fps, 1.0, MAX_FPS)
-    if spec.t_size is not None and (spec.t_size % T_MULTIPLE or not MIN_T <= spec.t_size <= MAX_T):
-        raise r.error(
-            "model", "t_size", f"expected a multiple of 16 from 16 to 4096, got {spec.t_size}"
-        )
-    finite("lighting", "sun_strength", spec.sun_strength, 0.0, MAX_SUN)
+    finite("motion", "psi", m.psi, 0.0, MAX_PSI)
+    finite("motion", "fps", m.fps, 1.0, MAX_FPS)
+    t_size = spec.model.t_size
+    if t_size is not None and (t_size % T_MULTIPLE or not MIN_T <= t_size <= MAX_T):
+        raise r.error("model", "t_size", f"expected a multiple of 16 from 16 to 4096, got {t_size}")
+    finite("lighting", "sun_strength", spec.lighting.sun_strength, 0.0, MAX_SUN)
     for key in ("sun_azimuth", "sun_elevation"):
-        finite("lighting", key, getattr(spec, key), -360.0, 360.0)
+        finite("lighting", key, getattr(spec.lighting, key), -360.0, 360.0)
     for key in ("background_value", "background_saturation"):
-        finite("lighting", key, getattr(spec, key), 0.0, 1.0)
-    if spec.samples is not None and spec.samples > MAX_SAMPLES:
-        raise r.error("render", "samples", f"expected at most {MAX_SAMPLES}, got {spec.samples}")
-    if spec.contact_sheet_clips > MAX_CONTACT_SHEET:
+        finite("lighting", key, getattr(spec.lighting, key), 0.0, 1.0)
+    if spec.render.samples is not None and spec.render.samples > MAX_SAMPLES:
+        raise r.error(
+            "render", "samples", f"expected at most {MAX_SAMPLES}, got {spec.render.samples}"
+        )
+    if spec.outputs.contact_sheet_clips > MAX_CONTACT_SHEET:
         raise r.error(
             "outputs",
             "contact_sheet_clips",
-            f"expected at most {MAX_CONTACT_SHEET}, got {spec.contact_sheet_clips}",
+            f"expected at most {MAX_CONTACT_SHEET}, got {spec.outputs.contact_sheet_clips}",
         )
-    if spec.setup > MAX_SETUP:
-        raise r.error("dataset", "setup", f"expected at most {MAX_SETUP}, got {spec.setup}")
+    if spec.dataset.setup > MAX_SETUP:
+        raise r.error("dataset", "setup", f"expected at most {MAX_SETUP}, got {spec.dataset.setup}")
     for i, cam in enumerate(spec.cameras):
         table = f"cameras[{i}]"
-        for key in ("azimuth", "elevation", "distance", "height", "focal_length", "sensor_width"):
-            finite(table, key, getattr(cam, key), -1e6, 1e6)
-        for key in ("azimuth", "elevation", "distance", "height", "focal_length"):
-            finite(table, "jitter", getattr(cam.jitter, key), 0.0, 1e6)
+        for f in dataclasses.fields(cam):
+            value = getattr(cam, f.name)
+            if isinstance(value, float):
+                finite(table, f.name, value, -1e6, 1e6)
+        for value in dataclasses.astuple(cam.jitter):
+            finite(table, "jitter", value, 0.0, 1e6)
 
 
 def check_plan_size(spec: Spec, n_classes: int) -> None:
-    total = n_classes * spec.clips_per_class
+    total = n_classes * spec.motion.clips_per_class
     if total > MAX_PLAN:
         raise _reader(spec).error(
             "motion",
             "clips_per_class",
-            f"{n_classes} classes × {spec.clips_per_class:,} clips = {total:,} clips, "
+            f"{n_classes} classes × {spec.motion.clips_per_class:,} clips = {total:,} clips, "
             f"more than {MAX_PLAN:,}",
         )
 

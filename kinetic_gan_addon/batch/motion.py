@@ -21,9 +21,10 @@ class ModelInfo:
 
 def load(spec: Spec):
     """The spec's generator and its :class:`ModelInfo`; an unreadable model is a SpecError."""
-    path = spec.model if spec.model == "default" else str(spec.resolved_path(spec.model))
+    m = spec.model
+    path = m.path if m.path == "default" else str(spec.resolved_path(m.path))
     try:
-        g = model_runtime.load_generator(path, backend=spec.backend, t_size=spec.t_size)
+        g = model_runtime.load_generator(path, backend=m.backend, t_size=m.t_size)
     except (OSError, ValueError, ImportError) as exc:
         raise SpecError(f"{spec.path}: model.path: cannot load {path}: {exc}") from exc
     info = ModelInfo(
@@ -41,7 +42,7 @@ def model_file(spec: Spec) -> Path:
     """The model file the spec names (``"default"``: the bundled one)."""
     return Path(
         model_runtime.resolve_model_path(
-            spec.model if spec.model == "default" else spec.resolved_path(spec.model)
+            spec.model.path if spec.model.path == "default" else spec.resolved_path(spec.model.path)
         )
     )
 
@@ -50,7 +51,7 @@ def check_length(spec: Spec, info: ModelInfo) -> None:
     """The spec's frames must be a length ``request.MotionRequest`` accepts (any length up to
     ``compose.MAX_FRAMES``: longer than the model's T, the motion is chained windows)."""
     try:
-        model_runtime.check_frames(spec.frames, "motion.frames")
+        model_runtime.check_frames(spec.motion.frames, "motion.frames")
     except ValueError as exc:
         raise SpecError(f"{spec.path}: {exc}") from None
 

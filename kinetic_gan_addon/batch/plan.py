@@ -19,24 +19,15 @@ import numpy as np
 
 from ..deps import model_runtime
 from .cameras import camera_path, intrinsics
-from .spec import ENGINES, HDRI_NAMES, Spec, SpecError
+from .spec import ENGINES, HDRI_NAMES, CameraSpec, Jitter, Spec, SpecError
 
 
 @dataclass(frozen=True)
-class CameraPlan:
-    index: int  # 1-based, the C of the name
-    azimuth: float
-    elevation: float
-    distance: float
-    height: float
-    focal_length: float
-    sensor_width: float
-    # camera motion over the clip (spec.CameraSpec); phases (rad) of pan, tilt, roll shake
-    orbit: float = 0.0
-    dolly: float = 0.0
-    shake: float = 0.0
-    shake_hz: float = 1.0
-    shake_phase: tuple[float, float, float] = (0.0, 0.0, 0.0)
+class CameraPlan(CameraSpec):
+    """A spec camera as drawn for one clip: its jitter applied (and zero), its shake phases."""
+
+    index: int = 1  # 1-based, the C of the name
+    shake_phase: tuple[float, float, float] = (0.0, 0.0, 0.0)  # pan, tilt, roll (rad)
 
     @property
     def moves(self) -> bool:
@@ -115,9 +106,10 @@ def clip_name(setup: int, performer: int, rep: int, action_id: int) -> str:
 
 def action_ids(spec: Spec, class_names: list[str]) -> list[int]:
     """The ``A`` code of each of the model's classes under ``[dataset] action_ids``."""
-    if spec.action_ids == "class":
+    rule = spec.dataset.action_ids
+    if rule == "class":
         return list(range(1, len(class_names) + 1))
-    explicit = None if spec.action_ids == "ntu" else dict(spec.action_ids)
+    explicit = None if rule == "ntu" else dict(rule)
     try:
         return model_runtime.action_ids(list(class_names), explicit)
     except ValueError as exc:
@@ -149,7 +141,9 @@ def _hsv_to_rgb(h: float, s: float, v: float) -> tuple[float, float, float]:
 
 def build_plan(spec: Spec, class_names: list[str], class_ids: list[int]) -> list[PlanItem]:
     """All clips of the spec, class by class (in spec order), replication by replication."""
-    return plan_items(spec, class_names, class_ids, range(len(class_ids) * spec.clips_per_class))
+    return plan_items(
+        spec, class_names, class_ids, range(len(class_ids) * spec.motion.clips_per_class)
+    )
 
 
 def plan_items(spec: Spec, class_names: list[str], class_ids: list[int], indices) -> list[PlanItem]:
@@ -163,47 +157,38 @@ def plan_items(spec: Spec, class_names: list[str], class_ids: list[int], indices
 def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
     """``class_ids``: a class id per unit, or (``[motion] sequences``) a tuple of
     ``(class id, (frames_lo, frames_hi))`` segments per unit."""
-    unit = class_ids[index // spec.clips_per_class]
+    m, light = spec.motion, spec.lighting
+    unit = class_ids[index // m.clips_per_class]
     sequence = unit if isinstance(unit, tuple) else None
     class_id = sequence[0][0] if sequence else unit
-    rep = index % spec.clips_per_class + 1
-    key = [abs(spec.seed), class_id, rep, 0 if spec.seed >= 0 else 1]
+    rep = index % m.clips_per_class + 1
+    key = [abs(m.seed), class_id, rep, 0 if m.seed >= 0 else 1]
     rng = np.random.default_rng(key)
-    psi = round(_uniform(rng, spec.psi), 6)
+    psi = round(_uniform(rng, m.psi), 6)
     cameras = []
     for c, cam in enumerate(spec.cameras, 1):
-        j = cam.jitter
-        cameras.append(
-            CameraPlan(
-                index=c,
-                azimuth=round(_jittered(rng, cam.azimuth, j.azimuth), 6),
-                elevation=round(_jittered(rng, cam.elevation, j.elevation), 6),
-                distance=round(_jittered(rng, cam.distance, j.distance), 6),
-                height=round(_jittered(rng, cam.height, j.height), 6),
-                focal_length=round(_jittered(rng, cam.focal_length, j.focal_length), 6),
-                sensor_width=cam.sensor_width,
-                orbit=cam.orbit,
-                dolly=cam.dolly,
-                shake=cam.shake,
-                shake_hz=cam.shake_hz,
-            )
-        )
+        kept = {f.name: getattr(cam, f.name) for f in dataclasses.fields(cam)}
+        drawn = {
+            f.name: round(_jittered(rng, kept[f.name], getattr(cam.jitter, f.name)), 6)
+            for f in dataclasses.fields(cam.jitter)
+        }
+        cameras.append(CameraPlan(**{**kept, **drawn, "jitter": Jitter()}, index=c))
     hue = float(rng.uniform(0.0, 1.0))
     lighting = Lighting(
-        sun_strength=round(_uniform(rng, spec.sun_strength), 6),
-        sun_azimuth=round(_uniform(rng, spec.sun_azimuth), 6),
-        sun_elevation=round(_uniform(rng, spec.sun_elevation), 6),
+        sun_strength=round(_uniform(rng, light.sun_strength), 6),
+        sun_azimuth=round(_uniform(rng, light.sun_azimuth), 6),
+        sun_elevation=round(_uniform(rng, light.sun_elevation), 6),
         background=_hsv_to_rgb(
             hue,
-            _uniform(rng, spec.background_saturation),
-            _uniform(rng, spec.background_value),
+            _uniform(rng, light.background_saturation),
+            _uniform(rng, light.background_value),
         ),
     )
     segments: tuple[tuple[int, int], ...] = ()
     performer = 1
     if sequence:  # drawn after every other draw, so plans without sequences are unchanged
         segments = tuple((c, int(rng.integers(lo, hi + 1))) for c, (lo, hi) in sequence)
-        performer = index // spec.clips_per_class + 1  # P: the sequence's number
+        performer = index // m.clips_per_class + 1  # P: the sequence's number
     # later features draw from streams of their own, so a plan without them draws as before
     shake_rng = np.random.default_rng([*key, SHAKE_STREAM])
     cameras = [
@@ -211,26 +196,26 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
         if c.shake else c
         for c in cameras
     ]  # fmt: skip
-    if spec.hdri != "none":
+    if light.hdri != "none":
         hdri_rng = np.random.default_rng([*key, HDRI_STREAM])
-        names = HDRI_NAMES if spec.hdri == "auto" else spec.hdri
+        names = HDRI_NAMES if light.hdri == "auto" else light.hdri
         lighting = dataclasses.replace(
             lighting,
             hdri=names[int(hdri_rng.integers(len(names)))],
-            hdri_strength=round(_uniform(hdri_rng, spec.hdri_strength), 6),
+            hdri_strength=round(_uniform(hdri_rng, light.hdri_strength), 6),
             hdri_rotation=round(float(hdri_rng.uniform(0.0, 360.0)), 6),
         )
     return PlanItem(
         index=index,
-        name=clip_name(spec.setup, performer, rep, codes[class_id]),
+        name=clip_name(spec.dataset.setup, performer, rep, codes[class_id]),
         class_id=class_id,
         class_name=class_names[class_id],
         action_id=codes[class_id],
         rep=rep,
-        seed=spec.seed + rep - 1,
+        seed=m.seed + rep - 1,
         psi=psi,
-        frames=sum(n for _, n in segments) if segments else spec.frames,
-        fps=spec.fps,
+        frames=sum(n for _, n in segments) if segments else m.frames,
+        fps=m.fps,
         cameras=tuple(cameras),
         lighting=lighting,
         segments=segments,
@@ -257,7 +242,8 @@ def estimate_seconds(spec: Spec, n_clips: int, frame_s: float | None = None) -> 
     """A rough time estimate: per-frame render cost scaled by pixels, plus per-clip set-up."""
     if frame_s is None:
         base = {"BLENDER_WORKBENCH": 0.035, "CYCLES": 0.6, "BLENDER_EEVEE": 0.15}
-        per = base.get(spec.engine, 0.15) * (spec.resolution[0] * spec.resolution[1]) / (320 * 240)
+        w, h = spec.render.resolution
+        per = base.get(spec.render.engine, 0.15) * (w * h) / (320 * 240)
         frame_s = max(per, 0.01)
-    frames = n_clips * spec.frames * len(spec.cameras)
+    frames = n_clips * spec.motion.frames * len(spec.cameras)
     return frames * frame_s + n_clips * 0.5

@@ -209,7 +209,7 @@ def _run(ray, p: driver.Prepared, out: Path, workers, max_retries, stream, t0) -
         )
     engine = ready[0]["engine"]
     todo, skipped, previews = driver.open_out_dir(out, p, stream)
-    frames_per_clip = p.spec.frames * len(p.spec.cameras)
+    frames_per_clip = p.spec.motion.frames * len(p.spec.cameras)
     if skipped:
         print(f"{skipped} clip(s) already finished, skipped", file=stream)
     print(f"ray: {n_workers} worker(s), engine {engine}", file=stream, flush=True)

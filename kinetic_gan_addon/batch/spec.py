@@ -1,14 +1,22 @@
 """The batch spec: a TOML file, parsed and validated completely before anything is written.
 
-Every table and field is listed in :data:`SCHEMA` with its default; an unknown table or field, a
+The spec is declared once, by the frozen dataclasses below: :class:`Spec` has one dataclass per
+TOML table (``spec.model`` is the ``[model]`` table's :class:`ModelSpec`, ``spec.cameras`` a
+tuple of :class:`CameraSpec`), and each of their fields carries its :class:`Opt` in the
+``dataclasses.field`` metadata: how its TOML value is read, its choices or bounds and its words
+in docs/BATCH.md. :func:`spec_from_dict` walks the dataclasses: an unknown table or field, a
 value of the wrong type or out of range is a :class:`SpecError` whose message names the file,
-the field (``render.resolution``) and, where it can be found, the line. See docs/BATCH.md for
-the meaning of each field.
+the field (``render.resolution``) and, where it can be found, the line. :func:`schema_markdown`
+renders docs/BATCH.md's table of the fields from the same declarations.
 """
 
+import dataclasses
+import functools
 import math
 import re
 import tomllib
+import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,171 +29,13 @@ MAX_SEQUENCE_FRAMES = model_runtime.MAX_FRAMES
 HDRI_NAMES = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")
 ENGINES = ("BLENDER_WORKBENCH", "BLENDER_EEVEE", "BLENDER_EEVEE_NEXT", "CYCLES")
 VIDEO_FORMATS = ("mp4", "png", "none")
+ACTION_ID_RULES = ("ntu", "class")
 # The three NTU-like views (azimuth in degrees) used when the spec has no [[cameras]].
 DEFAULT_AZIMUTHS = (-45.0, 0.0, 45.0)
 
 
 class SpecError(ValueError):
     """A spec problem; the message names the file and the field."""
-
-
-@dataclass(frozen=True)
-class Jitter:
-    """Per-clip uniform jitter half-widths (degrees, metres, millimetres)."""
-
-    azimuth: float = 0.0
-    elevation: float = 0.0
-    distance: float = 0.0
-    height: float = 0.0
-    focal_length: float = 0.0
-
-
-@dataclass(frozen=True)
-class CameraSpec:
-    """One view. The camera looks at a point ``height`` m above the floor over the clip's mean
-    root position, from ``distance`` m away, ``azimuth`` degrees about +Z from the front (+Y)
-    and ``elevation`` degrees above the horizon.
-
-    Camera motion over the clip (all 0: a static camera): ``orbit`` degrees turned about the
-    target and ``dolly`` metres of distance change, both centred on the clip's middle frame
-    (negative dolly: towards the target); ``shake`` degrees of handheld shake (the peak of pan,
-    tilt and roll, sines of ``shake_hz`` Hz and 1.31 and 0.77 times it, with phases drawn per
-    clip)."""
-
-    azimuth: float = 0.0
-    elevation: float = 10.0
-    distance: float = 4.0
-    height: float = 1.0
-    focal_length: float = 35.0
-    sensor_width: float = 36.0
-    jitter: Jitter = field(default_factory=Jitter)
-    orbit: float = 0.0
-    dolly: float = 0.0
-    shake: float = 0.0
-    shake_hz: float = 1.0
-
-
-@dataclass(frozen=True)
-class Spec:
-    path: str
-    # [model]
-    model: str = "default"
-    backend: str = "auto"
-    t_size: int | None = None
-    # [motion]
-    classes: tuple[str, ...] | str = "all"
-    clips_per_class: int = 1
-    seed: int = 0
-    psi: tuple[float, float] = (DEFAULT_PSI, DEFAULT_PSI)  # the add-on's default too
-    frames: int = 32
-    fps: float = 30.0
-    implausible: str = "redraw"  # "redraw": draw again (up to MAX_REDRAWS times); "keep"
-    # untrimmed clips: each sequence is segments (class name, (frames_lo, frames_hi)), drawn
-    # per clip; when given, the plan has clips_per_class clips of every sequence
-    sequences: tuple[tuple[tuple[str, tuple[int, int]], ...], ...] = ()
-    # [character]
-    character_kind: str = "body"  # the built-in character: "body" or "mannequin"
-    blend: str | None = None
-    armature: str | None = None
-    preset: str = "auto"
-    # [lighting]
-    sun_strength: tuple[float, float] = (2.0, 4.0)
-    sun_azimuth: tuple[float, float] = (0.0, 360.0)
-    sun_elevation: tuple[float, float] = (35.0, 70.0)
-    background_value: tuple[float, float] = (0.15, 0.6)
-    background_saturation: tuple[float, float] = (0.0, 0.3)
-    floor: bool = True
-    # EEVEE and Cycles: a world HDRI of Blender's own per clip ("auto": any of HDRI_NAMES, "none":
-    # the plain background), its strength range; Workbench keeps the plain background
-    hdri: str | tuple[str, ...] = "auto"
-    hdri_strength: tuple[float, float] = (0.6, 1.4)
-    # [render]
-    engine: str = "BLENDER_WORKBENCH"
-    samples: int | None = None
-    resolution: tuple[int, int] = (320, 240)
-    # [outputs]
-    video: str = "mp4"
-    skeleton: bool = True
-    skeleton_pixels: str = "kinect"  # "kinect": mirrored like real NTU files; "video"
-    pyskl: bool = True
-    contact_sheet: bool = True
-    contact_sheet_clips: int = 16
-    # [dataset]
-    setup: int = 1
-    val_fraction: float = 0.2
-    # "ntu": NTU's action id where NTU has the class, else 121 + class index; "class": class
-    # index + 1; or ((class name, id), …) given in the spec (other classes as "ntu")
-    action_ids: str | tuple[tuple[str, int], ...] = "ntu"
-    # [[cameras]]
-    cameras: tuple[CameraSpec, ...] = tuple(CameraSpec(azimuth=a) for a in DEFAULT_AZIMUTHS)
-
-    @property
-    def base_dir(self) -> Path:
-        return Path(self.path).resolve().parent
-
-    def resolved_path(self, value: str) -> Path:
-        """A path from the spec, relative to the spec file's folder."""
-        p = Path(value).expanduser()
-        return p if p.is_absolute() else self.base_dir / p
-
-
-IMPLAUSIBLE_CHOICES = ("redraw", "keep")
-SKELETON_PIXELS = ("kinect", "video")
-ACTION_ID_RULES = ("ntu", "class")
-
-# table -> {field: kind}; kinds are checked by _convert.
-SCHEMA = {
-    "model": {"path": "str", "backend": "str", "t_size": "posint"},
-    "motion": {
-        "classes": "classes",
-        "clips_per_class": "posint",
-        "seed": "int",
-        "psi": "range",
-        "frames": "posint",
-        "fps": "posfloat",
-        "implausible": "str",
-        "sequences": "sequences",
-    },
-    "character": {"kind": "str", "blend": "str", "armature": "str", "preset": "str"},
-    "lighting": {
-        "sun_strength": "range",
-        "sun_azimuth": "range",
-        "sun_elevation": "range",
-        "background_value": "range",
-        "background_saturation": "range",
-        "floor": "bool",
-        "hdri": "hdri",
-        "hdri_strength": "range",
-    },
-    "render": {"engine": "str", "samples": "posint", "resolution": "resolution"},
-    "outputs": {
-        "video": "str",
-        "skeleton": "bool",
-        "skeleton_pixels": "str",
-        "pyskl": "bool",
-        "contact_sheet": "bool",
-        "contact_sheet_clips": "posint",
-    },
-    "dataset": {"setup": "posint", "val_fraction": "float", "action_ids": "action_ids"},
-}
-CAMERA_FIELDS = {
-    "azimuth": "float",
-    "elevation": "float",
-    "distance": "posfloat",
-    "height": "float",
-    "focal_length": "posfloat",
-    "sensor_width": "posfloat",
-    "jitter": "jitter",
-    "orbit": "float",
-    "dolly": "float",
-    "shake": "float",
-    "shake_hz": "posfloat",
-}
-MAX_ORBIT, MAX_SHAKE, MAX_SHAKE_HZ = 360.0, 10.0, 15.0  # degrees, degrees, Hz
-JITTER_FIELDS = ("azimuth", "elevation", "distance", "height", "focal_length")
-# Spec attribute names where they differ from "<field>".
-_ATTR = {("model", "path"): "model", ("character", "kind"): "character_kind"}
-CHARACTER_KINDS = ("body", "mannequin")
 
 
 class _Reader:
@@ -221,121 +71,136 @@ class _Reader:
         return SpecError(f"{self.path}{where}: {name}: {message}")
 
 
+@dataclass(frozen=True)
+class _At:
+    """The field being read (``table`` may be ``cameras[1]``); its errors name it."""
+
+    reader: _Reader
+    table: str
+    key: str
+    value: object = None
+
+    def error(self, message: str, key: str | None = None) -> SpecError:
+        """``key``: a part of the field, such as ``sequences[0][1]``."""
+        return self.reader.error(self.table, self.key if key is None else key, message)
+
+    def bad(self, message: str) -> SpecError:
+        return self.error(f"{message}, got {self.value!r}")
+
+
+# -- readers: a TOML value -> the field's value, or a SpecError (``read(value, at)``) ----------
 def _number(value) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
-def _convert(reader: _Reader, table: str, key: str, kind: str, value):
-    def bad(msg):
-        return reader.error(table, key, f"{msg}, got {value!r}")
+def _str(value, at: _At) -> str:
+    if not isinstance(value, str) or not value:
+        raise at.bad("expected a non-empty string")
+    return value
 
-    if kind == "str":
-        if not isinstance(value, str) or not value:
-            raise bad("expected a non-empty string")
+
+def _bool(value, at: _At) -> bool:
+    if not isinstance(value, bool):
+        raise at.bad("expected true or false")
+    return value
+
+
+def _int(value, at: _At) -> int:
+    if not isinstance(value, int) or isinstance(value, bool):
+        raise at.bad("expected an integer")
+    return value
+
+
+def _posint(value, at: _At) -> int:
+    if _int(value, at) < 1:
+        raise at.bad("expected an integer ≥ 1")
+    return value
+
+
+def _float(value, at: _At) -> float:
+    if not _number(value) or not math.isfinite(value):
+        raise at.bad("expected a number")
+    return float(value)
+
+
+def _posfloat(value, at: _At) -> float:
+    if _float(value, at) <= 0:
+        raise at.bad("expected a number > 0")
+    return float(value)
+
+
+def _range(value, at: _At) -> tuple[float, float]:
+    """A number, or ``[low, high]`` drawn per clip."""
+    if _number(value):
+        return (float(value), float(value))
+    if (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(_number(v) for v in value)
+        and value[0] <= value[1]
+    ):
+        return (float(value[0]), float(value[1]))
+    raise at.bad("expected a number or a range [low, high] with low ≤ high")
+
+
+def _resolution(value, at: _At) -> tuple[int, int]:
+    if (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) and 8 <= v <= 16384 for v in value)
+    ):
+        if any(v % 2 for v in value):
+            raise at.bad("H.264 needs even width and height")
+        return (value[0], value[1])
+    raise at.bad("expected [width, height], two integers from 8 to 16384")
+
+
+def _classes(value, at: _At) -> tuple[str, ...] | str:
+    if value == "all":
+        return "all"
+    if isinstance(value, list) and value and all(isinstance(v, str) and v for v in value):
+        if len(set(value)) != len(value):
+            raise at.bad("class names must not repeat")
+        return tuple(value)
+    raise at.bad('expected "all" or a list of class names')
+
+
+def _action_ids(value, at: _At) -> str | tuple[tuple[str, int], ...]:
+    if value in ACTION_ID_RULES:
         return value
-    if kind == "bool":
-        if not isinstance(value, bool):
-            raise bad("expected true or false")
-        return value
-    if kind in ("int", "posint"):
-        if not isinstance(value, int) or isinstance(value, bool):
-            raise bad("expected an integer")
-        if kind == "posint" and value < 1:
-            raise bad("expected an integer ≥ 1")
-        return value
-    if kind in ("float", "posfloat"):
-        if not _number(value) or not math.isfinite(value):
-            raise bad("expected a number")
-        if kind == "posfloat" and value <= 0:
-            raise bad("expected a number > 0")
-        return float(value)
-    if kind == "range":
-        if _number(value):
-            return (float(value), float(value))
-        if (
-            isinstance(value, list)
-            and len(value) == 2
-            and all(_number(v) for v in value)
-            and value[0] <= value[1]
-        ):
-            return (float(value[0]), float(value[1]))
-        raise bad("expected a number or a range [low, high] with low ≤ high")
-    if kind == "resolution":
-        if (
-            isinstance(value, list)
-            and len(value) == 2
-            and all(
-                isinstance(v, int) and not isinstance(v, bool) and 8 <= v <= 16384 for v in value
-            )
-        ):
-            if any(v % 2 for v in value):
-                raise bad("H.264 needs even width and height")
-            return (value[0], value[1])
-        raise bad("expected [width, height], two integers from 8 to 16384")
-    if kind == "classes":
-        if value == "all":
-            return "all"
-        if isinstance(value, list) and value and all(isinstance(v, str) and v for v in value):
-            if len(set(value)) != len(value):
-                raise bad("class names must not repeat")
-            return tuple(value)
-        raise bad('expected "all" or a list of class names')
-    if kind == "action_ids":
-        if value in ACTION_ID_RULES:
-            return value
-        if isinstance(value, dict) and value:
-            for k, v in value.items():
-                if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= 999:
-                    raise reader.error(
-                        table, key, f"{k}: expected an action id from 1 to 999, got {v!r}"
-                    )
-            return tuple(value.items())
-        raise bad('expected "ntu", "class" or a table such as { walk = 121, jump = 27 }')
-    if kind == "sequences":
-        return _sequences(reader, table, key, value)
-    if kind == "hdri":
-        if value in ("auto", "none"):
-            return value
-        if isinstance(value, list) and value and all(v in HDRI_NAMES for v in value):
-            return tuple(value)
-        raise bad(f'expected "auto", "none" or a list of {", ".join(HDRI_NAMES)}')
-    if kind == "jitter":
-        if not isinstance(value, dict):
-            raise bad("expected a table such as { azimuth = 5, distance = 0.2 }")
-        out = {}
+    if isinstance(value, dict) and value:
         for k, v in value.items():
-            if k not in JITTER_FIELDS:
-                raise reader.error(
-                    table, key, f"unknown jitter field {k!r} (known: {', '.join(JITTER_FIELDS)})"
-                )
-            if not _number(v) or v < 0:
-                raise reader.error(table, key, f"jitter {k} must be a number ≥ 0, got {v!r}")
-            out[k] = float(v)
-        return Jitter(**out)
-    raise AssertionError(kind)
+            if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= 999:
+                raise at.error(f"{k}: expected an action id from 1 to 999, got {v!r}")
+        return tuple(value.items())
+    raise at.bad('expected "ntu", "class" or a table such as { walk = 121, jump = 27 }')
 
 
-def _sequences(reader: _Reader, table: str, key: str, value):
+def _hdri(value, at: _At) -> str | tuple[str, ...]:
+    if value in ("auto", "none"):
+        return value
+    if isinstance(value, list) and value and all(v in HDRI_NAMES for v in value):
+        return tuple(value)
+    raise at.bad(f'expected "auto", "none" or a list of {", ".join(HDRI_NAMES)}')
+
+
+def _sequences(value, at: _At):
     """``[[{ class = "walk", frames = 60 }, { class = "jump", frames = [20, 40] }], ...]``."""
     shape = 'a list of sequences, each a list of { class = "walk", frames = 60 or [lo, hi] }'
     if not isinstance(value, list) or not value:
-        raise reader.error(table, key, f"expected {shape}, got {value!r}")
+        raise at.bad(f"expected {shape}")
     out = []
     for i, seq in enumerate(value):
         if not isinstance(seq, list) or not seq:
-            raise reader.error(
-                table, f"{key}[{i}]", f"expected a non-empty list of segments, got {seq!r}"
-            )
+            raise at.error(f"expected a non-empty list of segments, got {seq!r}", f"{at.key}[{i}]")
         segs = []
         for j, seg in enumerate(seq):
-            where = f"{key}[{i}][{j}]"
+            where = f"{at.key}[{i}][{j}]"
             if not isinstance(seg, dict) or set(seg) != {"class", "frames"}:
-                raise reader.error(
-                    table, where, f'expected {{ class = "walk", frames = 60 }}, got {seg!r}'
-                )
+                raise at.error(f'expected {{ class = "walk", frames = 60 }}, got {seg!r}', where)
             name, frames = seg["class"], seg["frames"]
             if not isinstance(name, str) or not name:
-                raise reader.error(table, where, f"class: expected a class name, got {name!r}")
+                raise at.error(f"class: expected a class name, got {name!r}", where)
             if isinstance(frames, int) and not isinstance(frames, bool):
                 frames = [frames, frames]
             ok = (
@@ -345,18 +210,375 @@ def _sequences(reader: _Reader, table: str, key: str, value):
                 and 1 <= frames[0] <= frames[1]
             )
             if not ok:
-                raise reader.error(
-                    table,
-                    where,
-                    f"frames: expected an integer ≥ 1 or [lo, hi], got {seg['frames']!r}",
+                raise at.error(
+                    f"frames: expected an integer ≥ 1 or [lo, hi], got {seg['frames']!r}", where
                 )
             segs.append((name, (int(frames[0]), int(frames[1]))))
         if sum(hi for _, (_, hi) in segs) > MAX_SEQUENCE_FRAMES:
-            raise reader.error(table, f"{key}[{i}]", f"at most {MAX_SEQUENCE_FRAMES} frames in all")
+            raise at.error(f"at most {MAX_SEQUENCE_FRAMES} frames in all", f"{at.key}[{i}]")
         out.append(tuple(segs))
     return tuple(out)
 
 
+def _jitter(value, at: _At) -> "Jitter":
+    """``{ azimuth = 5, distance = 0.2 }``: half-widths ≥ 0 of the fields of :class:`Jitter`."""
+    if not isinstance(value, dict):
+        raise at.bad("expected a table such as { azimuth = 5, distance = 0.2 }")
+    known = [f.name for f in dataclasses.fields(Jitter)]
+    out = {}
+    for k, v in value.items():
+        if k not in known:
+            raise at.error(f"unknown jitter field {k!r} (known: {', '.join(known)})")
+        if not _number(v) or v < 0:
+            raise at.error(f"jitter {k} must be a number ≥ 0, got {v!r}")
+        out[k] = float(v)
+    return Jitter(**out)
+
+
+# -- the declarations ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Opt:
+    """How a spec field is read, checked and documented: the ``"opt"`` metadata of its
+    dataclass field (:func:`opt`); its type and default are the dataclass field's own.
+
+    ``read(value, at)`` turns the TOML value into the field's value or raises; ``choices``
+    are the allowed values (the default first), each with its words in the docs; ``lo`` and
+    ``hi`` bound the value (a range: both its ends), ``open`` leaves ``hi`` itself out. For the
+    docs table: ``doc`` is what follows the default (directly when it starts with ``,;:``,
+    after a space otherwise), ``unit`` follows the default, and ``lead`` comes before the
+    field and starts a new group (``camera motion:``)."""
+
+    read: Callable
+    doc: str = ""
+    choices: tuple[tuple[str, str], ...] = ()
+    lo: float | None = None
+    hi: float | None = None
+    open: bool = False
+    unit: str = ""
+    lead: str = ""
+
+    def violation(self, value) -> str:
+        """What is wrong with a value :attr:`read` returned ("" when nothing is)."""
+        names = [c for c, _ in self.choices]
+        if names and value not in names:
+            return f"expected one of {', '.join(names)}, got {value!r}"
+        if self.lo is None and self.hi is None:
+            return ""
+        lo = -math.inf if self.lo is None else self.lo
+        hi = math.inf if self.hi is None else self.hi
+        if self.read is _range:  # NaN passes here and is refused by limits.check_spec
+            if value[0] < lo or value[1] > hi:
+                if self.hi is None:
+                    return f"must be ≥ {lo:g}"
+                return f"expected values in [{lo:g}, {hi:g}], got {list(value)}"
+        elif self.open and (value < lo or value >= hi):
+            return f"expected {lo:g} ≤ value < {hi:g}, got {value}"
+        elif value < lo or value > hi:
+            return f"expected from {lo:g} to {hi:g}, got {value:g}"
+        return ""
+
+    def words(self, default) -> str:
+        """The docs table's words for the field: default (or choices), unit, doc, bounds."""
+        if self.choices:
+            shown = [f"`{_toml(c)}`" + (f": {w}" if w else "") for c, w in self.choices]
+            text = ("; " if any(w for _, w in self.choices) else ", ").join(shown)
+        else:
+            text = _toml(default, self.read is _range)
+            text = f"`{text}`" if text[:1] in ('"', "[", "{") else text
+            if text and self.unit:
+                text += self.unit if self.unit == "°" else f" {self.unit}"
+        if self.doc:
+            text += self.doc if self.doc[0] in ",;:" or not text else f" {self.doc}"
+        bounds = self._bounds()
+        if bounds:
+            text += ("; " if self.doc else ", ") + bounds
+        return text
+
+    def _bounds(self) -> str:
+        lo, hi = self.lo, self.hi
+        if lo is None and hi is None:
+            return ""
+        if self.read is _range:
+            return f"≥ {lo:g}" if hi is None else f"in [{lo:g}, {hi:g}]"
+        if self.open:
+            return f"{lo:g} ≤ value < {hi:g}"
+        if lo == -hi:
+            return f"±{hi:g}"
+        return f"up to {hi:g}" if lo == 0 else f"{lo:g} to {hi:g}"
+
+
+def opt(default, read: Callable, doc: str = "", *, choices=(), **kw):
+    """A spec field: its ``default`` and its :class:`Opt` (``choices``: names, or a dict of
+    names and their words in the docs)."""
+    pairs = tuple(choices.items()) if isinstance(choices, dict) else tuple((c, "") for c in choices)
+    if pairs and pairs[0][0] != default:
+        raise ValueError(f"the default {default!r} must be the first of the choices")
+    return field(default=default, metadata={"opt": Opt(read, doc, pairs, **kw)})
+
+
+def _opt(f: dataclasses.Field) -> Opt:
+    return f.metadata["opt"]
+
+
+def _toml(value, is_range: bool = False) -> str:
+    """``value`` as TOML ("" for none: ``None`` or empty); a range of one number is that number."""
+    if value is None or value == ():
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, float):
+        return f"{value:g}"
+    if isinstance(value, tuple):
+        if is_range and value[0] == value[1]:
+            return _toml(value[0])
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if dataclasses.is_dataclass(value):
+        pairs = (f"{f.name} = {_toml(getattr(value, f.name))}" for f in dataclasses.fields(value))
+        return "{ " + ", ".join(pairs) + " }"
+    return str(value)
+
+
+class _Table:
+    """What every table has: :meth:`check`, the checks across its fields."""
+
+    def check(self, fail: Callable[[str, str], SpecError]) -> None:
+        """Raise ``fail(field, message)`` for a combination of values that is not allowed."""
+
+
+@dataclass(frozen=True)
+class ModelSpec(_Table):
+    """``[model]``: the generator."""
+
+    path: str = opt("default", _str, ": the bundled model")
+    backend: str = opt(
+        "auto", _str, choices={"auto": "torch when installed", "numpy": "", "torch": ""}
+    )
+    t_size: int | None = opt(None, _posint, "for authors' `.pth`")
+
+
+@dataclass(frozen=True)
+class MotionSpec(_Table):
+    """``[motion]``: which motions, how many, how long."""
+
+    classes: tuple[str, ...] | str = opt("all", _classes, "or names")
+    clips_per_class: int = opt(1, _posint)
+    seed: int = opt(0, _int)
+    psi: tuple[float, float] = opt(
+        (DEFAULT_PSI, DEFAULT_PSI),
+        _range,
+        ", the add-on's default too, or `[lo, hi]` drawn per clip; truncation towards the "
+        "class's mean w",
+        lo=0.0,
+    )
+    frames: int = opt(
+        32,
+        _posint,
+        "; any length: longer than the model's T, windows are chained by `model_runtime.compose`",
+    )
+    fps: float = opt(30.0, _posfloat)
+    implausible: str = opt(
+        "redraw",
+        _str,
+        choices={
+            "redraw": "a clip whose joints get more than 1.5 m from the pelvis is drawn again "
+            "with seed + k·1000000007, up to 8 times, then the least implausible draw is kept",
+            "keep": "",
+        },
+    )
+    # untrimmed clips: each sequence is segments (class name, (frames_lo, frames_hi)), drawn
+    # per clip; when given, the plan has clips_per_class clips of every sequence
+    sequences: tuple[tuple[tuple[str, tuple[int, int]], ...], ...] = opt(
+        (), _sequences, "none: clips of one action; or untrimmed clips, below"
+    )
+
+
+@dataclass(frozen=True)
+class CharacterSpec(_Table):
+    """``[character]``: a built-in character (``kind``) or a user character (``blend`` …)."""
+
+    kind: str = opt(
+        "body",
+        _str,
+        choices={"body": "the procedural human body", "mannequin": "the box mannequin"},
+    )
+    blend: str | None = opt(None, _str, lead="or a user character:")
+    armature: str | None = opt(None, _str)
+    preset: str = opt("auto", _str, "= auto-mapping, or a rigs preset name / file")
+
+    def check(self, fail):
+        if (self.armature is None) != (self.blend is None):
+            missing = "armature" if self.armature is None else "blend"
+            raise fail(missing, "a user character needs both blend and armature")
+
+
+@dataclass(frozen=True)
+class LightingSpec(_Table):
+    """``[lighting]``: the sun, the plain background and the world HDRI, drawn per clip."""
+
+    sun_strength: tuple[float, float] = opt(
+        (2.0, 4.0), _range, ": sun energy (EEVEE and Cycles)", lo=0.0
+    )
+    sun_azimuth: tuple[float, float] = opt(
+        (0.0, 360.0), _range, ": degrees; also turns Workbench's studio light"
+    )
+    sun_elevation: tuple[float, float] = opt((35.0, 70.0), _range, ": degrees above the horizon")
+    background_value: tuple[float, float] = opt(
+        (0.15, 0.6), _range, ": the background's brightness (HSV value)", lo=0.0, hi=1.0
+    )
+    background_saturation: tuple[float, float] = opt(
+        (0.0, 0.3), _range, ": its saturation (the hue is drawn uniformly)", lo=0.0, hi=1.0
+    )
+    floor: bool = opt(True, _bool)
+    # EEVEE and Cycles: a world HDRI of Blender's own per clip; Workbench keeps the plain
+    # background
+    hdri: str | tuple[str, ...] = opt(
+        "auto",
+        _hdri,
+        ': any of Blender\'s eight world HDRIs, `"none"`, or a list of '
+        + ", ".join(f"`{n}`" for n in HDRI_NAMES),
+    )
+    hdri_strength: tuple[float, float] = opt((0.6, 1.4), _range, lo=0.0)
+
+
+@dataclass(frozen=True)
+class RenderSpec(_Table):
+    """``[render]``: the engine and the image size."""
+
+    engine: str = opt("BLENDER_WORKBENCH", _str, choices=ENGINES)
+    samples: int | None = opt(None, _posint, "engine default")
+    resolution: tuple[int, int] = opt((320, 240), _resolution)
+
+
+@dataclass(frozen=True)
+class OutputsSpec(_Table):
+    """``[outputs]``: which files a clip and the data set get."""
+
+    video: str = opt("mp4", _str, choices=VIDEO_FORMATS)
+    skeleton: bool = opt(True, _bool)
+    skeleton_pixels: str = opt(
+        "kinect", _str, choices={"kinect": "mirrored like NTU's files", "video": ""}
+    )
+    pyskl: bool = opt(True, _bool)
+    contact_sheet: bool = opt(True, _bool)
+    contact_sheet_clips: int = opt(16, _posint)
+
+
+@dataclass(frozen=True)
+class DatasetSpec(_Table):
+    """``[dataset]``: names and splits."""
+
+    setup: int = opt(1, _posint, ", the `S` of the names")
+    val_fraction: float = opt(0.2, _float, lo=0.0, hi=1.0, open=True)
+    # "ntu": NTU's action id where NTU has the class, else 121 + class index; "class": class
+    # index + 1; or ((class name, id), …) given in the spec (other classes as "ntu")
+    action_ids: str | tuple[tuple[str, int], ...] = opt(
+        "ntu",
+        _action_ids,
+        '; `"class"`; or a table `{ walk = 121, … }`: the `A` of the names, see *Names*',
+    )
+
+
+@dataclass(frozen=True)
+class Jitter:
+    """Per-clip uniform jitter half-widths (degrees, metres, millimetres) of a camera's
+    placement; each is ≥ 0 (read by ``_jitter``)."""
+
+    azimuth: float = 0.0
+    elevation: float = 0.0
+    distance: float = 0.0
+    height: float = 0.0
+    focal_length: float = 0.0
+
+
+@dataclass(frozen=True)
+class CameraSpec(_Table):
+    """One ``[[cameras]]`` view. The camera looks at a point ``height`` m above the floor over
+    the clip's mean root position, from ``distance`` m away, ``azimuth`` degrees about +Z from
+    the front (+Y) and ``elevation`` degrees above the horizon.
+
+    Camera motion over the clip (all 0: a static camera): ``orbit`` degrees turned about the
+    target and ``dolly`` metres of distance change, both centred on the clip's middle frame
+    (negative dolly: towards the target); ``shake`` degrees of handheld shake (the peak of pan,
+    tilt and roll, sines of ``shake_hz`` Hz and 1.31 and 0.77 times it, with phases drawn per
+    clip)."""
+
+    azimuth: float = opt(0.0, _float, unit="°")
+    elevation: float = opt(10.0, _float, unit="°")
+    distance: float = opt(4.0, _posfloat, unit="m")
+    height: float = opt(1.0, _float, unit="m")
+    focal_length: float = opt(35.0, _posfloat, unit="mm")
+    sensor_width: float = opt(36.0, _posfloat, unit="mm")
+    jitter: Jitter = opt(Jitter(), _jitter, "half-widths")
+    orbit: float = opt(0.0, _float, unit="°", lo=-360.0, hi=360.0, lead="camera motion:")
+    dolly: float = opt(0.0, _float, unit="m")
+    shake: float = opt(0.0, _float, unit="°", lo=0.0, hi=10.0)
+    shake_hz: float = opt(1.0, _posfloat, unit="Hz", lo=0.0, hi=15.0)
+
+    def check(self, fail):
+        if abs(self.elevation) + self.jitter.elevation >= 89.0:
+            raise fail("elevation", "must stay within ±89° with its jitter")
+        if self.distance - self.jitter.distance - abs(self.dolly) / 2 <= 0.1:
+            raise fail("distance", "distance minus jitter and half the dolly must be > 0.1 m")
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A parsed spec: the file it came from and one field per TOML table (:data:`TABLES`)."""
+
+    path: str
+    model: ModelSpec = ModelSpec()
+    motion: MotionSpec = MotionSpec()
+    character: CharacterSpec = CharacterSpec()
+    lighting: LightingSpec = LightingSpec()
+    render: RenderSpec = RenderSpec()
+    outputs: OutputsSpec = OutputsSpec()
+    dataset: DatasetSpec = DatasetSpec()
+    cameras: tuple[CameraSpec, ...] = tuple(CameraSpec(azimuth=a) for a in DEFAULT_AZIMUTHS)
+
+    @property
+    def base_dir(self) -> Path:
+        return Path(self.path).resolve().parent
+
+    def resolved_path(self, value: str) -> Path:
+        """A path from the spec, relative to the spec file's folder."""
+        p = Path(value).expanduser()
+        return p if p.is_absolute() else self.base_dir / p
+
+
+def _tables() -> dict[str, tuple[type, bool]]:
+    """The fields of :class:`Spec` that are TOML tables: name → (dataclass, array of tables)."""
+    out = {}
+    for f in dataclasses.fields(Spec):
+        item = (typing.get_args(f.type) or (None,))[0]
+        if dataclasses.is_dataclass(f.type):
+            out[f.name] = (f.type, False)
+        elif dataclasses.is_dataclass(item):
+            out[f.name] = (item, True)
+    return out
+
+
+TABLES = _tables()
+
+
+def schema_markdown() -> str:
+    """docs/BATCH.md's table of the spec's tables and fields, with their defaults."""
+    rows = ["| table | fields (default) |", "|---|---|"]
+    for name, (cls, array) in TABLES.items():
+        text = ""
+        for f in dataclasses.fields(cls):
+            o = _opt(f)
+            words = o.words(f.default)
+            item = f"`{f.name}`" + (f" ({words})" if words else "")
+            item = f"{o.lead} {item}" if o.lead else item
+            text += (("; " if o.lead else ", ") + item) if text else item
+        head = f"[[{name}]]" if array else f"[{name}]"
+        rows.append(f"| `{head}` | {text} |")
+    return "\n".join(rows) + "\n"
+
+
+# -- parsing ------------------------------------------------------------------------------------
 def parse_spec(path: str | Path) -> Spec:
     """Read and validate a spec file. Raises :class:`SpecError` naming the file and the field."""
     path = Path(path)
@@ -372,109 +594,61 @@ def parse_spec(path: str | Path) -> Spec:
 
 
 def spec_from_dict(data: dict, path: str | Path = "<spec>", text: str = "") -> Spec:
+    """The spec of parsed TOML ``data``: every value read by its field's :class:`Opt` (the
+    tables in the file's order, then the arrays of tables), then every choice, bound and
+    check across fields, table by table."""
     reader = _Reader(Path(path), text)
-    values: dict = {"path": str(path)}
-    for table, content in data.items():
-        if table == "cameras":
+    tables = {}
+    for name, content in sorted(data.items(), key=lambda kv: TABLES.get(kv[0], (0, False))[1]):
+        if name not in TABLES:
+            raise reader.error(name, "", f"unknown table (known: {', '.join(TABLES)})")
+        cls, array = TABLES[name]
+        if not array:
+            if not isinstance(content, dict):
+                raise reader.error(name, "", "expected a table")
+            tables[name] = _read_table(reader, name, cls, content, f"known in [{name}]")
             continue
-        if table not in SCHEMA:
-            known = ", ".join([*SCHEMA, "cameras"])
-            raise reader.error(table, "", f"unknown table (known: {known})")
-        if not isinstance(content, dict):
-            raise reader.error(table, "", "expected a table")
-        for key, value in content.items():
-            kind = SCHEMA[table].get(key)
-            if kind is None:
-                known = ", ".join(SCHEMA[table])
-                raise reader.error(table, key, f"unknown field (known in [{table}]: {known})")
-            values[_ATTR.get((table, key), key)] = _convert(reader, table, key, kind, value)
-    if "cameras" in data:
-        cams = data["cameras"]
-        if not isinstance(cams, list) or not cams or not all(isinstance(c, dict) for c in cams):
-            raise reader.error("cameras", "", "expected one or more [[cameras]] tables")
-        parsed = []
-        for i, cam in enumerate(cams):
-            fields = {}
-            for key, value in cam.items():
-                kind = CAMERA_FIELDS.get(key)
-                if kind is None:
-                    known = ", ".join(CAMERA_FIELDS)
-                    raise reader.error(f"cameras[{i}]", key, f"unknown field (known: {known})")
-                fields[key] = _convert(reader, f"cameras[{i}]", key, kind, value)
-            spec_cam = CameraSpec(**fields)
-            if abs(spec_cam.elevation) + spec_cam.jitter.elevation >= 89.0:
-                raise reader.error(
-                    f"cameras[{i}]", "elevation", "must stay within ±89° with its jitter"
-                )
-            if spec_cam.distance - spec_cam.jitter.distance - abs(spec_cam.dolly) / 2 <= 0.1:
-                raise reader.error(
-                    f"cameras[{i}]",
-                    "distance",
-                    "distance minus jitter and half the dolly must be > 0.1 m",
-                )
-            for key, hi in (("orbit", MAX_ORBIT), ("shake", MAX_SHAKE), ("shake_hz", MAX_SHAKE_HZ)):
-                value = getattr(spec_cam, key)
-                if not (0 <= value <= hi if key != "orbit" else abs(value) <= hi):
-                    span = f"from -{hi:g} to {hi:g}" if key == "orbit" else f"from 0 to {hi:g}"
-                    raise reader.error(f"cameras[{i}]", key, f"expected {span}, got {value:g}")
-            parsed.append(spec_cam)
-        values["cameras"] = tuple(parsed)
-    spec = Spec(**values)
+        if not (
+            isinstance(content, list) and content and all(isinstance(c, dict) for c in content)
+        ):
+            raise reader.error(name, "", f"expected one or more [[{name}]] tables")
+        tables[name] = tuple(
+            _read_table(reader, f"{name}[{i}]", cls, c, "known") for i, c in enumerate(content)
+        )
+    spec = Spec(path=str(path), **tables)
     _check(reader, spec)
     return spec
 
 
+def _read_table(reader: _Reader, table: str, cls: type, content: dict, known: str):
+    """One table's dataclass from its TOML table (``known``: the hint before the field list)."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    values = {}
+    for key, value in content.items():
+        if key not in fields:
+            raise reader.error(table, key, f"unknown field ({known}: {', '.join(fields)})")
+        values[key] = _opt(fields[key]).read(value, _At(reader, table, key, value))
+    return cls(**values)
+
+
 def _check(reader: _Reader, spec: Spec) -> None:
-    if spec.engine not in ENGINES:
-        raise reader.error(
-            "render", "engine", f"expected one of {', '.join(ENGINES)}, got {spec.engine!r}"
-        )
-    if spec.video not in VIDEO_FORMATS:
-        raise reader.error(
-            "outputs", "video", f"expected one of {', '.join(VIDEO_FORMATS)}, got {spec.video!r}"
-        )
-    if spec.implausible not in IMPLAUSIBLE_CHOICES:
-        raise reader.error(
-            "motion",
-            "implausible",
-            f"expected one of {', '.join(IMPLAUSIBLE_CHOICES)}, got {spec.implausible!r}",
-        )
-    if spec.skeleton_pixels not in SKELETON_PIXELS:
-        raise reader.error(
-            "outputs",
-            "skeleton_pixels",
-            f"expected one of {', '.join(SKELETON_PIXELS)}, got {spec.skeleton_pixels!r}",
-        )
-    if spec.backend not in ("auto", "numpy", "torch"):
-        raise reader.error(
-            "model", "backend", f'expected "auto", "numpy" or "torch", got {spec.backend!r}'
-        )
-    if not 0.0 <= spec.val_fraction < 1.0:
-        raise reader.error(
-            "dataset", "val_fraction", f"expected 0 ≤ value < 1, got {spec.val_fraction}"
-        )
-    for key in ("background_value", "background_saturation"):
-        lo, hi = getattr(spec, key)
-        if lo < 0 or hi > 1:
-            raise reader.error("lighting", key, f"expected values in [0, 1], got {[lo, hi]}")
-    if spec.hdri_strength[0] < 0:
-        raise reader.error("lighting", "hdri_strength", "must be ≥ 0")
-    if spec.sun_strength[0] < 0:
-        raise reader.error("lighting", "sun_strength", "must be ≥ 0")
-    if spec.psi[0] < 0:
-        raise reader.error("motion", "psi", "must be ≥ 0")
-    if (spec.armature is None) != (spec.blend is None):
-        missing = "armature" if spec.armature is None else "blend"
-        raise reader.error("character", missing, "a user character needs both blend and armature")
-    if spec.character_kind not in CHARACTER_KINDS:
-        raise reader.error(
-            "character",
-            "kind",
-            f"expected one of {', '.join(CHARACTER_KINDS)}, got {spec.character_kind!r}",
-        )
-    if spec.blend is not None:
+    """Every table's choices and bounds, field by field, then its checks across fields; then
+    the user character's file."""
+    for name, (_, array) in TABLES.items():
+        value = getattr(spec, name)
+        for table, obj in (
+            [(f"{name}[{i}]", v) for i, v in enumerate(value)] if array else [(name, value)]
+        ):
+            fail = functools.partial(reader.error, table)
+            for f in dataclasses.fields(obj):
+                problem = _opt(f).violation(getattr(obj, f.name))
+                if problem:
+                    raise fail(f.name, problem)
+            obj.check(fail)
+    if spec.character.blend is not None:
         check_blend_file(
-            spec.resolved_path(spec.blend), reader.error("character", "blend", "").args[0]
+            spec.resolved_path(spec.character.blend),
+            reader.error("character", "blend", "").args[0],
         )
 
 
@@ -498,9 +672,10 @@ def check_classes(spec: Spec, class_names: list[str]) -> list:
     reader = _Reader(
         Path(spec.path), Path(spec.path).read_text("utf-8") if Path(spec.path).is_file() else ""
     )
-    if spec.sequences:
+    motion = spec.motion
+    if motion.sequences:
         units = []
-        for i, seq in enumerate(spec.sequences):
+        for i, seq in enumerate(motion.sequences):
             segs = []
             for j, (name, frames) in enumerate(seq):
                 if name not in class_names:
@@ -509,10 +684,10 @@ def check_classes(spec: Spec, class_names: list[str]) -> list:
                 segs.append((class_names.index(name), frames))
             units.append(tuple(segs))
         return units
-    if spec.classes == "all":
+    if motion.classes == "all":
         return list(range(len(class_names)))
     ids = []
-    for name in spec.classes:
+    for name in motion.classes:
         if name not in class_names:
             raise reader.error(
                 "motion",
@@ -521,3 +696,32 @@ def check_classes(spec: Spec, class_names: list[str]) -> list:
             )
         ids.append(class_names.index(name))
     return ids
+
+
+# -- spec.json records --------------------------------------------------------------------------
+# Where a flat record (written before the spec had a dataclass per table: {"classes": …,
+# "engine": …}) named a field otherwise than the field's own name: (table, field) -> flat name.
+_FLAT_NAMES = {("model", "path"): "model", ("character", "kind"): "character_kind"}
+
+
+def nested_record(record):
+    """A ``spec.json`` record in the shape of :class:`Spec` (``{"motion": {"seed": …}, …}``):
+    a flat record of an older version has its fields moved into their tables; anything else is
+    returned as it is."""
+    if not isinstance(record, dict) or any(
+        isinstance(record.get(name), dict) for name, (_, array) in TABLES.items() if not array
+    ):
+        return record
+    rest = dict(record)
+    nested = {}
+    for name, (cls, array) in TABLES.items():
+        if array:
+            continue
+        table = {}
+        for f in dataclasses.fields(cls):
+            flat = _FLAT_NAMES.get((name, f.name), f.name)
+            if flat in rest:
+                table[f.name] = rest.pop(flat)
+        if table:
+            nested[name] = table
+    return {**nested, **rest}

@@ -46,10 +46,11 @@ class Stage:
         bpy.ops.wm.read_factory_settings(use_empty=True)
         self.scene = bpy.context.scene
         self._setup_render()
-        self.floor = self._add_floor() if spec.floor else None
+        self.floor = self._add_floor() if spec.lighting.floor else None
         self.body = None  # the procedural body's mesh object (kind "body")
         self.built = None
-        if spec.blend is None and spec.character_kind == "body":
+        character = spec.character
+        if character.blend is None and character.kind == "body":
             self.character = scene.add_reference_rig(
                 self.scene, name="KGAN_Mannequin", mannequin=False
             )
@@ -57,7 +58,7 @@ class Stage:
             self._ref = self._reference_arrays()
             self._keys = None
             self.body = self._add_body_object()
-        elif spec.blend is None:
+        elif character.blend is None:
             self.character = scene.add_reference_rig(self.scene, name="KGAN_Mannequin")
             self.character_info = {"kind": "mannequin", "preset": scene.REFERENCE_PRESET}
             skin = compat_render.flat_material("KGAN_Mannequin", MANNEQUIN_RGBA)
@@ -70,24 +71,24 @@ class Stage:
         else:
             self.character = self._append_character()
             self._rest = bridge.rig_rest(self.character)
-            if spec.preset == "auto":
+            if character.preset == "auto":
                 try:
                     self.preset = rigs.auto_map(self._rest.names, self._rest.parents, self._rest)
                 except rigs.RigError as exc:  # not a humanoid, or a broken hierarchy
                     raise SpecError(
-                        f"{spec.path}: character.armature {spec.armature!r} in "
-                        f"{spec.resolved_path(spec.blend)}: {exc}; give character.preset"
+                        f"{spec.path}: character.armature {character.armature!r} in "
+                        f"{spec.resolved_path(character.blend)}: {exc}; give character.preset"
                     ) from exc
             else:
                 try:
-                    self.preset = rigs.load_preset(self._preset_arg(spec.preset))
+                    self.preset = rigs.load_preset(self._preset_arg(character.preset))
                 except (OSError, ValueError) as exc:
                     raise SpecError(f"{spec.path}: character.preset: {exc}") from exc
             self.character_info = {
                 "kind": "blend",
-                "blend": str(spec.resolved_path(spec.blend)),
-                "armature": spec.armature,
-                "preset": spec.preset,
+                "blend": str(spec.resolved_path(character.blend)),
+                "armature": character.armature,
+                "preset": character.preset,
                 "bones": list(self._rest.names),
             }
         self.cameras = [self._add_camera(i) for i in range(len(spec.cameras))]
@@ -96,14 +97,14 @@ class Stage:
 
     # -- set-up ------------------------------------------------------------------------------
     def _setup_render(self):
-        sc, spec = self.scene, self.spec
-        compat_render.set_engine(sc, self.engine, spec.samples)
-        sc.render.resolution_x, sc.render.resolution_y = spec.resolution
+        sc, spec, motion = self.scene, self.spec, self.spec.motion
+        compat_render.set_engine(sc, self.engine, spec.render.samples)
+        sc.render.resolution_x, sc.render.resolution_y = spec.render.resolution
         sc.render.resolution_percentage = 100
         sc.render.pixel_aspect_x = sc.render.pixel_aspect_y = 1.0
-        fps = int(round(spec.fps))
-        sc.render.fps, sc.render.fps_base = fps, fps / spec.fps
-        sc.frame_start, sc.frame_end = 1, spec.frames
+        fps = int(round(motion.fps))
+        sc.render.fps, sc.render.fps_base = fps, fps / motion.fps
+        sc.frame_start, sc.frame_end = 1, motion.frames
         sc.render.use_file_extension = True
         sc.view_settings.view_transform = "Standard"
         compat_render.disable_stamps(sc)
@@ -114,16 +115,16 @@ class Stage:
             shading.light = "STUDIO"
             shading.color_type = (
                 "MATERIAL"
-                if spec.blend is not None
+                if spec.character.blend is not None
                 else "VERTEX"
-                if spec.character_kind == "body"
+                if spec.character.kind == "body"
                 else "OBJECT"
             )
             shading.show_shadows = False
         self._set_output_video()
 
     def _set_output_video(self):
-        if self.spec.video == "png":
+        if self.spec.outputs.video == "png":
             compat_render.set_output_png(self.scene)
         else:
             compat_render.set_output_video_h264(self.scene)
@@ -160,8 +161,8 @@ class Stage:
         return obj
 
     def _append_character(self):
-        path = str(self.spec.resolved_path(self.spec.blend))
-        name = self.spec.armature
+        path = str(self.spec.resolved_path(self.spec.character.blend))
+        name = self.spec.character.armature
         try:
             with bpy.data.libraries.load(path, link=False) as (src, dst):
                 if name not in src.objects:
@@ -215,7 +216,7 @@ class Stage:
         rest_j = posing.rest_joints(bone_names, rest, lengths)
         inv = np.linalg.inv(np.array(self.character.matrix_world, dtype=np.float64))
         local = joints @ inv[:3, :3].T + inv[:3, 3]
-        rng = dressing.clip_rng(self.spec.seed, name)
+        rng = dressing.clip_rng(self.spec.motion.seed, name)
         shape = bodies.draw_shape(rng)
         look = dressing.draw(rng)
         dirs = {b: rest[i, :3, 1] for i, b in enumerate(bone_names)}
@@ -250,7 +251,7 @@ class Stage:
         """Animate the character with (T, 25, 3) world joints (frames 1…T) in a new action,
         removing the previous clip's; returns the user rig's (T, B, 3) world bone heads (None
         for the mannequin, whose bones lie on the joints themselves)."""
-        if self.spec.blend is None:
+        if self.spec.character.blend is None:
             if self.body is not None:
                 self._dress(name, joints)
             self._pose_mannequin(name, joints)
@@ -345,7 +346,7 @@ class Stage:
         """Render camera ``index`` over the clip into ``stage_dir``; returns the files."""
         sc = self.scene
         sc.camera = self.cameras[index]
-        if self.spec.video == "png":
+        if self.spec.outputs.video == "png":
             folder = stage_dir / sample
             folder.mkdir()
             sc.render.filepath = str(folder / "######")
@@ -355,7 +356,7 @@ class Stage:
         with quiet_stdout(), compat_render.one_encoder_thread():
             bpy.ops.render.render(animation=True, scene=sc.name)
         self.render_seconds += time.perf_counter() - start
-        if self.spec.video == "png":
+        if self.spec.outputs.video == "png":
             return sorted(folder.glob("*.png"))
         # Blender appends the frame range to the name. Listed, not globbed: fnmatch keeps every
         # pattern it compiles (up to 32,768, about 1 KB each), and each sample's is new.

@@ -32,7 +32,7 @@ class Worker:
         self.spec = spec
         self.generator, self.info = motion.load(spec)
         compat_render.avoid_lavapipe()  # before Blender's first draw in this process
-        self.engine = engine or compat_render.resolve_engine(spec.engine)
+        self.engine = engine or compat_render.resolve_engine(spec.render.engine)
         from .stage import Stage
 
         self.stage = Stage(spec, self.engine)
@@ -79,10 +79,10 @@ def render_clip(
     try:
         drawn = motion.plausible_clip_joints(
             worker.generator, worker.info, item.class_id, item.seed, item.psi, item.frames,
-            item.fps, redraw=spec.implausible == "redraw", segments=item.segments,
+            item.fps, redraw=spec.motion.implausible == "redraw", segments=item.segments,
         )  # fmt: skip
         joints = drawn.joints
-        views = clipdata.clip_cameras(item, joints, spec.resolution)
+        views = clipdata.clip_cameras(item, joints, spec.render.resolution)
         rig_joints = worker.stage.pose(item.name, joints, item.fps)
         worker.stage.light(item.lighting)
         names = clipdata.write_clip_data(
@@ -100,7 +100,7 @@ def render_clip(
         rendered: list[Path] = []
         for i, view in enumerate(views):
             worker.stage.aim(i, view.extrinsic, view.camera.focal_length)
-            if spec.video != "none":
+            if spec.outputs.video != "none":
                 rendered += worker.stage.render_view(i, stage_dir, view.name)
         if preview:
             files.write_bytes(
