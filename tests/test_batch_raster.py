@@ -161,3 +161,48 @@ def test_a_16_bit_png_reads_in_blender(tmp_path):
         assert np.allclose(px * 65535, mm, atol=0.6)
     finally:
         bpy.data.images.remove(img)
+
+
+def test_channel_writer_writes_masks_depth_and_visibility(tmp_path):
+    """One clip of two frames seen by two cameras: a box person on a floor, a wall in front of
+    the person for the second camera only; files named per camera and frame, codes per joint."""
+    from kinetic_gan_addon.batch import channels, png
+    from kinetic_gan_addon.batch.clipdata import View
+    from kinetic_gan_addon.batch.plan import CameraPlan
+
+    views = []
+    for index, az in ((1, 0.0), (2, 90.0)):
+        cam = CameraPlan(azimuth=az, index=index)
+        ext = cam.extrinsics([0.0, 0.0, 1.0], 2, 30.0)
+        views.append(View(cam, cam.K(W, H), ext, f"S001C{index:03d}P001R001A001"))
+    floor = _quad([[-20, -20, 0], [20, -20, 0], [20, 20, 0], [-20, 20, 0]])
+    person = _box([-0.2, -0.15, 0.0], [0.2, 0.15, 1.7])
+    wall = _box([-2.5, -1.0, 0.0], [-2.0, 1.0, 2.5])  # on -x: in front of camera 2 (azimuth 90)
+    tris = np.concatenate([floor, person, wall])
+    ids = np.array([2] * 2 + [1] * 12 + [3] * 12)
+    joints = np.array([[[0.0, 0.0, 1.0], [0.0, 0.0, 1.6]]] * 2)  # (T=2, V=2, 3)
+    writer = channels.ChannelWriter(tmp_path, views, joints, (W, H), True, True, True)
+    for t in range(2):
+        writer.add_frame(t, tris, ids, person.reshape(-1, 3))
+    names = writer.finish()
+    assert sorted(names) == sorted(
+        [
+            f"{v.name}_{kind}/{t:06d}.png"
+            for v in views
+            for kind in ("mask", "depth")
+            for t in (1, 2)
+        ]
+        + ["visibility_C001.npy", "visibility_C002.npy"]
+    )
+    mask = png.read(tmp_path / f"{views[0].name}_mask/000001.png")
+    depth = png.read(tmp_path / f"{views[0].name}_depth/000001.png")
+    assert mask.dtype == np.uint8 and depth.dtype == np.uint16
+    assert {0, 1, 2} <= set(np.unique(mask).tolist())  # the wall may show at the side
+    # the person's front face, 4 m from camera 1 less its half-depth, within a few millimetres
+    centre = np.array([H // 2, W // 2])
+    assert mask[tuple(centre)] == 1 and abs(int(depth[tuple(centre)]) - 3850) < 10
+    assert (depth[mask == 0] == 0).all() and (depth[mask > 0] > 0).all()
+    # the two joints lie 0.15 m behind the box's front for camera 1: visible; the wall hides
+    # them from camera 2
+    assert np.load(tmp_path / "visibility_C001.npy").tolist() == [[1, 1], [1, 1]]
+    assert np.load(tmp_path / "visibility_C002.npy").tolist() == [[3, 3], [3, 3]]

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..deps import model_runtime
-from . import files
+from . import channels, files, raster
 from .cameras import opencv_to_kinect, project, to_camera
 from .motion import ModelInfo
 from .plan import CameraPlan, PlanItem
@@ -90,7 +90,7 @@ def labels(
     item: PlanItem, spec: Spec, info: ModelInfo, views: list[View], character: dict, engine: str
 ) -> dict:
     w, h = spec.render.resolution
-    return {
+    lab = {
         "version": LABELS_VERSION,
         "clip": item.name,
         "class_id": item.class_id,
@@ -118,6 +118,10 @@ def labels(
         "camera_convention": "opencv: x right, y down, z forward; pixel centres at integers",
         "cameras": [_camera_label(v) for v in views],
     }
+    out = spec.outputs
+    if out.masks or out.depth or out.visibility:  # recorded only when asked for
+        lab["channels"] = channels.describe(out.masks, out.depth, out.visibility)
+    return lab
 
 
 def skeleton_text(
@@ -127,9 +131,12 @@ def skeleton_text(
     in_frame: np.ndarray,
     path: str,
     pixels: str = "kinect",
+    visibility: np.ndarray | None = None,
 ) -> str:
     """NTU ``.skeleton`` text: Kinect camera metres (x to the camera's left, y up, z forward)
-    and pixel coordinates as both depth and colour coordinates.
+    and pixel coordinates as both depth and colour coordinates. A joint's tracking state is 2
+    (tracked) in the image, 0 outside it; with ``visibility`` codes ``(T, 25)``
+    (:mod:`.channels`), a hidden joint in the image is 1 (inferred), as a Kinect reports it.
 
     ``pixels = "kinect"``: those of the horizontally mirrored image a Kinect delivers, as in real
     NTU files (``W − 1 − u``; x grows with colorX); ``"video"``: ``uv``, the pixels of this
@@ -146,7 +153,10 @@ def skeleton_text(
         body = model_runtime.body_from_xyz(kinect[t], body_id=1)
         body.joints[:, 3:5] = px[t]
         body.joints[:, 5:7] = px[t]
-        body.joints[:, 11] = np.where(in_frame[t], 2.0, 0.0)
+        state = np.where(in_frame[t], 2.0, 0.0)
+        if visibility is not None:
+            state[in_frame[t] & (visibility[t] != raster.VISIBLE)] = 1.0
+        body.joints[:, 11] = state
         frames.append([body])
     return model_runtime.format_skeleton(frames, path)
 
@@ -162,9 +172,12 @@ def write_clip_data(
     engine: str,
     rig_joints: np.ndarray | None = None,
     drawn=None,
+    visibility=None,
 ) -> list[str]:
     """Write the clip's label files into ``stage``; returns their names. ``drawn``: the
-    :class:`motion.Drawn` the joints come from (its seed and redraw count are recorded)."""
+    :class:`motion.Drawn` the joints come from (its seed and redraw count are recorded);
+    ``visibility(i)``: view ``i``'s ``(T, 25)`` visibility codes or None (the ``.skeleton``
+    tracking states use them)."""
     w, h = spec.render.resolution
     names = []
     lab = labels(item, spec, info, views, character, engine)
@@ -186,7 +199,7 @@ def write_clip_data(
     if rig_joints is not None:
         files.write_npy(stage / "rig_joints3d.npy", rig_joints.astype(np.float32), False)
         names.append("rig_joints3d.npy")
-    for view in views:
+    for i, view in enumerate(views):
         uv, in_frame, _ = project(joints, view.K, view.extrinsic, w, h)
         c = f"C{view.camera.index:03d}"
         files.write_npy(stage / f"joints2d_{c}.npy", uv.astype(np.float32), False)
@@ -199,7 +212,10 @@ def write_clip_data(
             names += [f"rig_joints2d_{c}.npy", f"rig_joints2d_{c}_inframe.npy"]
         if spec.outputs.skeleton:
             fname = f"{view.name}.skeleton"
-            text = skeleton_text(joints, view, uv, in_frame, fname, spec.outputs.skeleton_pixels)
+            codes = visibility(i) if visibility is not None else None
+            text = skeleton_text(
+                joints, view, uv, in_frame, fname, spec.outputs.skeleton_pixels, codes
+            )
             files.write_bytes(stage / fname, text.encode("ascii"), False)
             names.append(fname)
     return names

@@ -463,6 +463,19 @@ class OutputsSpec(_Table):
     pyskl: bool = opt(True, _bool)
     contact_sheet: bool = opt(True, _bool)
     contact_sheet_clips: int = opt(16, _posint)
+    masks: bool = opt(
+        False,
+        _bool,
+        ": per camera a folder of 8-bit PNGs, the object index of every pixel (*Label channels*)",
+    )
+    depth: bool = opt(
+        False, _bool, ": per camera a folder of 16-bit PNGs, millimetres along the optical axis"
+    )
+    visibility: bool = opt(
+        False,
+        _bool,
+        ": per camera `(T, 25)` codes, visible or hidden and by what, from the depth at each joint",
+    )
 
 
 @dataclass(frozen=True)

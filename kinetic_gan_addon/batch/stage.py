@@ -342,6 +342,16 @@ class Stage:
             cam.keyframe_insert("location", frame=t + 1)
             cam.keyframe_insert("rotation_euler", frame=t + 1)
 
+    def trace(self, writer) -> None:
+        """Hand every frame's evaluated triangles to a :class:`.channels.ChannelWriter` (masks,
+        depth, visibility), frame by frame."""
+        from .scene_mesh import scene_triangles
+
+        sc = self.scene
+        for t in range(len(writer.joints)):
+            sc.frame_set(sc.frame_start + t)
+            writer.add_frame(t, *scene_triangles(sc, self.character, self.floor))
+
     def render_view(self, index: int, stage_dir: Path, sample: str) -> list[Path]:
         """Render camera ``index`` over the clip into ``stage_dir``; returns the files."""
         sc = self.scene

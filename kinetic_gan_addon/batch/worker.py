@@ -14,7 +14,7 @@ import shutil
 from pathlib import Path
 
 from ..compat import render as compat_render
-from . import clipdata, files, manifest, memory, motion, png
+from . import channels, clipdata, files, manifest, memory, motion, png
 from .plan import PlanItem
 from .spec import Spec
 
@@ -23,7 +23,9 @@ PREVIEW = "preview.png"
 # Every name render_clip can put into a clip folder (a PNG-frame folder holds ######.png files).
 _OUR_FILE = re.compile(
     r"^(labels\.json|preview\.png|(rig_)?joints3d\.npy|(rig_)?joints2d_C[0-9]{3,}(_inframe)?\.npy"
-    r"|S[0-9]{3,}C[0-9]{3,}P[0-9]{3,}R[0-9]{3,}A[0-9]{3,}(\.mp4|\.skeleton|/[0-9]{6}\.png))$"
+    r"|visibility_C[0-9]{3,}\.npy"
+    r"|S[0-9]{3,}C[0-9]{3,}P[0-9]{3,}R[0-9]{3,}A[0-9]{3,}"
+    r"(\.mp4|\.skeleton|(_mask|_depth)?/[0-9]{6}\.png))$"
 )
 
 
@@ -85,6 +87,11 @@ def render_clip(
         views = clipdata.clip_cameras(item, joints, spec.render.resolution)
         rig_joints = worker.stage.pose(item.name, joints, item.fps)
         worker.stage.light(item.lighting)
+        out = spec.outputs
+        traced = channels.ChannelWriter(stage_dir, views, joints, spec.render.resolution,
+                                        out.masks, out.depth, out.visibility)  # fmt: skip
+        if traced.wanted:
+            worker.stage.trace(traced)
         names = clipdata.write_clip_data(
             stage_dir,
             item,
@@ -96,7 +103,9 @@ def render_clip(
             worker.engine,
             rig_joints,
             drawn=drawn,
+            visibility=traced.codes,
         )
+        names += traced.finish()
         rendered: list[Path] = []
         for i, view in enumerate(views):
             worker.stage.aim(i, view.extrinsic, view.camera.focal_length)
