@@ -11,7 +11,7 @@ bpy = pytest.importorskip("bpy")
 
 from batch_support import random_model  # noqa: E402
 
-from kinetic_gan_addon.batch import channels, plan, png, raster, worker  # noqa: E402
+from kinetic_gan_addon.batch import channels, plan, png, raster, scene_mesh, worker  # noqa: E402
 from kinetic_gan_addon.batch.cameras import project  # noqa: E402
 from kinetic_gan_addon.batch.spec import parse_spec  # noqa: E402
 
@@ -73,7 +73,7 @@ def _silhouette(stage, camera: int, frame: int, path) -> np.ndarray:
     saved = (shading.light, shading.color_type, tuple(shading.single_color), sc.display.render_aa,
              tuple(sc.world.color), shading.show_shadows, shading.show_cavity)  # fmt: skip
     hidden = [o for o in sc.objects if o.type == "MESH" and not o.hide_render]
-    person = [o for o in hidden if channels_person(o, stage.character)]
+    person = [o for o in hidden if scene_mesh.descends_from(o, stage.character)]
     try:
         shading.light, shading.color_type, shading.single_color = "FLAT", "SINGLE", (1, 1, 1)
         sc.display.render_aa = "OFF"
@@ -89,14 +89,6 @@ def _silhouette(stage, camera: int, frame: int, path) -> np.ndarray:
         (shading.light, shading.color_type, shading.single_color, sc.display.render_aa,
          sc.world.color, shading.show_shadows, shading.show_cavity) = saved  # fmt: skip
     return img.mean(axis=2) > 127
-
-
-def channels_person(obj, root) -> bool:
-    while obj is not None:
-        if obj == root:
-            return True
-        obj = obj.parent
-    return False
 
 
 def test_every_channel_file_is_written_and_listed(rendered):

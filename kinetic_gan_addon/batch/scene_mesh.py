@@ -7,7 +7,7 @@ import numpy as np
 from .channels import FLOOR, OTHER, PERSON
 
 
-def _descends_from(obj, root) -> bool:
+def descends_from(obj, root) -> bool:
     while obj is not None:
         if obj == root:
             return True
@@ -47,7 +47,7 @@ def scene_triangles(scene, person_root, floor=None):
         tris, verts = _triangles(obj, depsgraph)
         if not len(tris):
             continue
-        if _descends_from(obj, person_root):
+        if descends_from(obj, person_root):
             kind = PERSON
             person.append(verts)
         else:
