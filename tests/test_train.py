@@ -271,3 +271,27 @@ def test_aux_classifier_learns_on_real_batches_and_only_g_learns_from_its_term(t
         Trainer(opts(tmp_path, out=str(tmp_path / "b")), resume=True, log=lambda *_: None)
     with pytest.raises(ValueError, match="aux_weight: expected >= 0"):
         opts(tmp_path, aux_weight=-1.0)
+
+
+def test_label_std_gives_the_label_its_share_of_the_mapping_input(tmp_path):
+    """``--label-std``: the label embedding starts with that spread (sqrt(latent / classes) puts
+    as much of the mapping's input in the label as in z), so at initialisation the mapping's
+    output differs between classes far more than with torch's N(0, 1) embedding."""
+
+    def class_spread(tr):
+        with torch.no_grad():
+            z = torch.randn(64, tr.latent, generator=torch.Generator().manual_seed(0))
+            k = tr.G.label_emb.num_embeddings
+            ws = [tr.G.mapping(z, torch.full((64,), c, dtype=torch.long)) for c in range(k)]
+            between = torch.stack([w.mean(0) for w in ws]).std(0).mean()
+            within = torch.stack([w.std(0) for w in ws]).mean()
+        return (between / within).item()
+
+    std = float(np.sqrt(opts(tmp_path).latent_dim / 2))  # the tiny data set has two classes
+    plain = Trainer(opts(tmp_path), log=lambda *_: None)
+    scaled = Trainer(opts(tmp_path, label_std=std), log=lambda *_: None)
+    emb = scaled.G.label_emb.weight.detach()
+    assert abs(emb.std().item() - std) < 0.5 * std
+    assert class_spread(scaled) > 3 * class_spread(plain)
+    with pytest.raises(ValueError, match="label_std"):
+        opts(tmp_path, label_std=-1.0)

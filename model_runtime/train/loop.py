@@ -124,7 +124,10 @@ def build_models(opts: TrainOptions, data: dict) -> tuple[nn.Module, nn.Module, 
         smooth_taps=opts.smooth_taps,
         **data.get("body", {}),
     )
-    return Generator(cfg), Discriminator(cfg), cfg.to_json()
+    G = Generator(cfg)
+    if opts.label_std > 0:  # the label's share of the mapping's input (TrainOptions.label_std)
+        nn.init.normal_(G.label_emb.weight, std=opts.label_std)
+    return G, Discriminator(cfg), cfg.to_json()
 
 
 def make_critic(D: nn.Module, arch: str):

@@ -44,6 +44,10 @@ class TrainOptions:
     root_velocity: bool = False  # "bones": the root slot holds per-frame steps, not positions
     projection: bool = False  # the critic's score gains a class projection term (.projection)
     aux_weight: float = 0.0  # weight of an auxiliary classifier's cross-entropy in L_G (.aux)
+    # initial std of G's label embedding (0: torch's N(0, 1)); sqrt(latent_dim / classes) gives
+    # the label as much of the mapping's input as z (the K-wide embedding beside 512 z values
+    # otherwise carries 2.5 % of it)
+    label_std: float = 0.0
 
     def __post_init__(self):
         self.widths = tuple(int(w) for w in self.widths)
@@ -71,6 +75,8 @@ class TrainOptions:
             raise ValueError(f"TrainOptions.aux_weight: expected >= 0, got {self.aux_weight}")
         if self.aux_weight > 0 and self.arch != "kinetic":
             raise ValueError("TrainOptions.aux_weight is for arch 'kinetic'")
+        if not self.label_std >= 0:
+            raise ValueError(f"TrainOptions.label_std: expected >= 0, got {self.label_std}")
         if self.bone_weight < 0:
             raise ValueError(f"TrainOptions.bone_weight: expected >= 0, got {self.bone_weight}")
 
