@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from kinetic_gan_addon.batch import appearance, body, pose
+from kinetic_gan_addon.batch.core import appearance, body, pose
 from kinetic_gan_addon.deps import rigs
 
 REF = rigs.reference_rig()

@@ -15,10 +15,11 @@ bpy = pytest.importorskip("bpy")
 
 from batch_support import random_model  # noqa: E402
 
-from kinetic_gan_addon.batch import body, clipdata, plan, pose, worker  # noqa: E402
-from kinetic_gan_addon.batch.cameras import project  # noqa: E402
-from kinetic_gan_addon.batch.spec import parse_spec  # noqa: E402
-from kinetic_gan_addon.batch.stage import BODY_COLORS, Stage, first_frame  # noqa: E402
+from kinetic_gan_addon.batch.blender import worker  # noqa: E402
+from kinetic_gan_addon.batch.blender.stage import BODY_COLORS, Stage, first_frame  # noqa: E402
+from kinetic_gan_addon.batch.core import body, clipdata, plan, pose  # noqa: E402
+from kinetic_gan_addon.batch.core.cameras import project  # noqa: E402
+from kinetic_gan_addon.batch.core.spec import parse_spec  # noqa: E402
 from kinetic_gan_addon.deps import rigs  # noqa: E402
 
 pytestmark = pytest.mark.bpy

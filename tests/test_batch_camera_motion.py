@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from kinetic_gan_addon.batch.cameras import camera_path, look_at
-from kinetic_gan_addon.batch.plan import build_plan
-from kinetic_gan_addon.batch.spec import SpecError, spec_from_dict
+from kinetic_gan_addon.batch.core.cameras import camera_path, look_at
+from kinetic_gan_addon.batch.core.plan import build_plan
+from kinetic_gan_addon.batch.core.spec import SpecError, spec_from_dict
 
 TARGET = np.array([0.3, -0.2, 1.0])
 
@@ -95,8 +95,8 @@ def test_labels_follow_a_moving_camera_in_every_rendered_frame(tmp_path):
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
 
-    from kinetic_gan_addon.batch import worker
-    from kinetic_gan_addon.batch.spec import check_classes
+    from kinetic_gan_addon.batch.blender import worker
+    from kinetic_gan_addon.batch.core.spec import check_classes
     from kinetic_gan_addon.deps import model_runtime
 
     model = random_model(tmp_path / "tiny.safetensors")

@@ -11,9 +11,10 @@ bpy = pytest.importorskip("bpy")
 
 from batch_support import random_model  # noqa: E402
 
-from kinetic_gan_addon.batch import channels, plan, png, raster, scene_mesh, worker  # noqa: E402
-from kinetic_gan_addon.batch.cameras import project  # noqa: E402
-from kinetic_gan_addon.batch.spec import parse_spec  # noqa: E402
+from kinetic_gan_addon.batch.blender import scene_mesh, worker  # noqa: E402
+from kinetic_gan_addon.batch.core import channels, plan, png, raster  # noqa: E402
+from kinetic_gan_addon.batch.core.cameras import project  # noqa: E402
+from kinetic_gan_addon.batch.core.spec import parse_spec  # noqa: E402
 
 pytestmark = pytest.mark.bpy
 

@@ -25,7 +25,8 @@ bpy = pytest.importorskip("bpy")
 from batch_support import random_model, spec_text  # noqa: E402
 
 from kinetic_gan_addon import scene  # noqa: E402
-from kinetic_gan_addon.batch import driver, memory, worker  # noqa: E402
+from kinetic_gan_addon.batch.blender import worker  # noqa: E402
+from kinetic_gan_addon.batch.core import driver, memory  # noqa: E402
 from kinetic_gan_addon.compat import render as compat_render  # noqa: E402
 
 pytestmark = [pytest.mark.bpy, pytest.mark.slow]
@@ -110,7 +111,7 @@ def test_blender_5_does_not_draw_on_lavapipe(tmp_path):
 
 def test_memory_bench_reports_the_slope_and_what_grew(tmp_path):
     """The bench's own bookkeeping, on three tiny clips (its figures are not checked)."""
-    from kinetic_gan_addon.batch import memory_bench
+    from kinetic_gan_addon.batch.blender import memory_bench
 
     model = random_model(tmp_path / "tiny.safetensors")
     try:

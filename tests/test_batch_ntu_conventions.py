@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kinetic_gan_addon.batch import clipdata, motion, pyskl
-from kinetic_gan_addon.batch.plan import build_plan
-from kinetic_gan_addon.batch.spec import SpecError, check_classes, parse_spec
+from kinetic_gan_addon.batch.core import clipdata, motion, pyskl
+from kinetic_gan_addon.batch.core.plan import build_plan
+from kinetic_gan_addon.batch.core.spec import SpecError, check_classes, parse_spec
 from kinetic_gan_addon.deps import submodule
 
 REPO = Path(__file__).resolve().parents[1]

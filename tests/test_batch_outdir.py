@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from batch_support import random_model, spec_text, tree
 
-from kinetic_gan_addon.batch import driver, files, manifest
+from kinetic_gan_addon.batch.core import driver, files, manifest
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -156,7 +156,7 @@ def test_reuse_with_a_new_spec_until_a_clip_is_finished(prepared, tmp_path):
 
 def test_commit_keeps_files_it_does_not_name(tmp_path):
     pytest.importorskip("bpy")
-    from kinetic_gan_addon.batch import worker
+    from kinetic_gan_addon.batch.blender import worker
 
     out = tmp_path / "set"
     final = out / "clips" / "S001P001R001A001"

@@ -1,10 +1,10 @@
-"""Depth, object index and joint visibility from triangles (kinetic_gan_addon.batch.raster):
+"""Depth, object index and joint visibility from triangles (kinetic_gan_addon.batch.core.raster):
 checked against closed-form depths of planes and boxes seen by the batch renderer's cameras."""
 
 import numpy as np
 import pytest
 
-from kinetic_gan_addon.batch import cameras, raster
+from kinetic_gan_addon.batch.core import cameras, raster
 
 W, H = 80, 60
 
@@ -138,7 +138,7 @@ def test_depth_png_is_millimetres_with_zero_for_nothing():
 
 @pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
 def test_grey_pngs_round_trip(tmp_path, dtype):
-    from kinetic_gan_addon.batch import png
+    from kinetic_gan_addon.batch.core import png
 
     img = np.random.default_rng(0).integers(0, np.iinfo(dtype).max, (7, 9), dtype=dtype)
     png.write(tmp_path / "a.png", img)
@@ -149,7 +149,7 @@ def test_grey_pngs_round_trip(tmp_path, dtype):
 def test_a_16_bit_png_reads_in_blender(tmp_path):
     """Blender's own image reader (what a user opens the depth maps with) sees the millimetres."""
     bpy = pytest.importorskip("bpy")
-    from kinetic_gan_addon.batch import png
+    from kinetic_gan_addon.batch.core import png
 
     mm = np.array([[0, 1000, 65535], [2500, 40000, 7]], np.uint16)
     png.write(tmp_path / "d.png", mm)
@@ -166,9 +166,9 @@ def test_a_16_bit_png_reads_in_blender(tmp_path):
 def test_channel_writer_writes_masks_depth_and_visibility(tmp_path):
     """One clip of two frames seen by two cameras: a box person on a floor, a wall in front of
     the person for the second camera only; files named per camera and frame, codes per joint."""
-    from kinetic_gan_addon.batch import channels, png
-    from kinetic_gan_addon.batch.clipdata import View
-    from kinetic_gan_addon.batch.plan import CameraPlan
+    from kinetic_gan_addon.batch.core import channels, png
+    from kinetic_gan_addon.batch.core.clipdata import View
+    from kinetic_gan_addon.batch.core.plan import CameraPlan
 
     views = []
     for index, az in ((1, 0.0), (2, 90.0)):

@@ -24,8 +24,9 @@ bpy = pytest.importorskip("bpy")
 
 from batch_support import label_files, random_model, spec_text, tree, wait_rows  # noqa: E402
 
-from kinetic_gan_addon.batch import files, ray_engine  # noqa: E402
-from kinetic_gan_addon.batch.spec import SpecError  # noqa: E402
+from kinetic_gan_addon.batch.blender import ray_tasks  # noqa: E402
+from kinetic_gan_addon.batch.core import files, ray_engine  # noqa: E402
+from kinetic_gan_addon.batch.core.spec import SpecError  # noqa: E402
 from kinetic_gan_addon.compat import render as compat_render  # noqa: E402
 
 pytestmark = [pytest.mark.bpy, pytest.mark.slow]
@@ -89,7 +90,9 @@ def _same_data_set(out: Path, ref: Path) -> None:
 
 def test_ray_renders_the_local_data_set(cluster, reference, tmp_path):
     log = io.StringIO()
-    summary = ray_engine.render(cluster["spec"], tmp_path / "out", workers=2, stream=log)
+    summary = ray_engine.render(
+        cluster["spec"], tmp_path / "out", workers=2, stream=log, tasks=ray_tasks
+    )
     assert summary["complete"] and summary["clips_rendered"] == 2 and summary["clips_skipped"] == 0
     assert summary["engine"] == "BLENDER_WORKBENCH" and summary["retried_attempts"] == 0
     assert sum(w["clips"] for w in summary["workers"]) == 2
@@ -118,7 +121,9 @@ def test_killed_worker_is_retried(cluster, reference, tmp_path):
     watcher = threading.Thread(target=_kill_first_worker, args=(out, killed, stop))
     watcher.start()
     try:
-        summary = ray_engine.render(cluster["spec"], out, workers=2, stream=io.StringIO())
+        summary = ray_engine.render(
+            cluster["spec"], out, workers=2, stream=io.StringIO(), tasks=ray_tasks
+        )
     finally:
         stop.set()
         watcher.join()
@@ -164,12 +169,13 @@ def test_bad_character_is_reported_before_anything_is_written(cluster, tmp_path)
     )
     out = tmp_path / "out"
     with pytest.raises(SpecError, match="character.armature.*NoSuchRig"):
-        ray_engine.render(spec, out, workers=2, stream=io.StringIO())
+        ray_engine.render(spec, out, workers=2, stream=io.StringIO(), tasks=ray_tasks)
     assert not out.exists()
 
 
 def test_bench_compares_local_and_ray(cluster):
-    from kinetic_gan_addon.batch import ray_bench, worker
+    from kinetic_gan_addon.batch import ray_bench
+    from kinetic_gan_addon.batch.blender import worker
 
     text = io.StringIO()
     try:

@@ -29,7 +29,9 @@ def _imported(code: str) -> set[str]:
 
 def test_ray_modules_import_without_ray():
     names = _imported(
-        "from kinetic_gan_addon.batch import cli, driver, ray_bench, ray_cli, ray_engine"
+        "from kinetic_gan_addon.batch import cli, ray_bench, ray_cli\n"
+        "from kinetic_gan_addon.batch.blender import ray_tasks\n"
+        "from kinetic_gan_addon.batch.core import driver, ray_engine"
     )
     assert "kinetic_gan_addon" in names and "numpy" in names  # the probe sees imports
     assert "ray" not in names

@@ -20,9 +20,9 @@ bpy = pytest.importorskip("bpy")
 
 from batch_support import label_files, random_model, spec_text, tree, wait_rows  # noqa: E402
 
-from kinetic_gan_addon.batch import mp4, pose  # noqa: E402
-from kinetic_gan_addon.batch.plan import build_plan  # noqa: E402
-from kinetic_gan_addon.batch.spec import parse_spec  # noqa: E402
+from kinetic_gan_addon.batch.core import mp4, pose  # noqa: E402
+from kinetic_gan_addon.batch.core.plan import build_plan  # noqa: E402
+from kinetic_gan_addon.batch.core.spec import parse_spec  # noqa: E402
 from kinetic_gan_addon.compat import render as compat_render  # noqa: E402
 from kinetic_gan_addon.deps import model_runtime, rigs, submodule  # noqa: E402
 
@@ -275,8 +275,8 @@ def test_2d_joints_match_world_to_camera_view(setup, tmp_path):
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
 
-    from kinetic_gan_addon.batch import worker
-    from kinetic_gan_addon.batch.spec import check_classes
+    from kinetic_gan_addon.batch.blender import worker
+    from kinetic_gan_addon.batch.core.spec import check_classes
 
     spec = parse_spec(setup["spec"])
     g = model_runtime.load_generator(spec.model.path)

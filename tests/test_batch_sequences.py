@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from batch_support import random_model
 
-from kinetic_gan_addon.batch.plan import build_plan
-from kinetic_gan_addon.batch.spec import SpecError, check_classes, parse_spec
+from kinetic_gan_addon.batch.core.plan import build_plan
+from kinetic_gan_addon.batch.core.spec import SpecError, check_classes, parse_spec
 
 REPO = Path(__file__).resolve().parents[1]
 SEQ = """\

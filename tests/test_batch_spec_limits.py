@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from batch_support import MINIMAL, random_model
 
-from kinetic_gan_addon.batch import driver, files, manifest
-from kinetic_gan_addon.batch.plan import build_plan, plan_items
-from kinetic_gan_addon.batch.spec import SpecError, parse_spec
+from kinetic_gan_addon.batch.core import driver, files, manifest
+from kinetic_gan_addon.batch.core.plan import build_plan, plan_items
+from kinetic_gan_addon.batch.core.spec import SpecError, parse_spec
 from kinetic_gan_addon.deps import submodule
 
 REPO = Path(__file__).resolve().parents[1]

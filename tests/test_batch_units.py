@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from batch_support import MINIMAL
 
-from kinetic_gan_addon.batch import cameras, files, manifest, mp4, plan, png, pose, pyskl
-from kinetic_gan_addon.batch.spec import SpecError, check_classes, parse_spec
+from kinetic_gan_addon.batch.core import cameras, files, manifest, mp4, plan, png, pose, pyskl
+from kinetic_gan_addon.batch.core.spec import SpecError, check_classes, parse_spec
 from kinetic_gan_addon.deps import rigs
 
 REPO = Path(__file__).resolve().parents[1]
@@ -313,7 +313,7 @@ def test_blender_entry_finds_its_package(tmp_path):
 
 
 def test_clips_of_any_length_are_accepted_up_to_the_request_bound(tmp_path):
-    from kinetic_gan_addon.batch.motion import ModelInfo, check_length
+    from kinetic_gan_addon.batch.core.motion import ModelInfo, check_length
     from model_runtime.compose import MAX_FRAMES
 
     info = ModelInfo(["walk"], fps=30.0, t_size=32, model_id="m", model_hash="h")
@@ -325,7 +325,7 @@ def test_clips_of_any_length_are_accepted_up_to_the_request_bound(tmp_path):
 
 
 def test_output_folder_of_another_spec_is_refused(tmp_path):
-    from kinetic_gan_addon.batch import driver
+    from kinetic_gan_addon.batch.core import driver
 
     (tmp_path / "m.safetensors").write_bytes(b"weights one")
     text = "[model]\npath = 'm.safetensors'\n\n" + MINIMAL
@@ -356,7 +356,7 @@ def _flat(record: dict) -> dict:
 
 
 def test_a_flat_record_of_an_older_version_is_the_same_spec(tmp_path):
-    from kinetic_gan_addon.batch import driver
+    from kinetic_gan_addon.batch.core import driver
 
     (tmp_path / "m.safetensors").write_bytes(b"weights")
     spec = parse_spec(write_spec(tmp_path, "[model]\npath = 'm.safetensors'\n\n" + MINIMAL))
@@ -382,7 +382,7 @@ def test_docs_table_and_full_example_follow_the_schema():
     import dataclasses
     import re
 
-    from kinetic_gan_addon.batch.spec import TABLES, schema_markdown
+    from kinetic_gan_addon.batch.core.spec import TABLES, schema_markdown
 
     lines = (REPO / "docs" / "BATCH.md").read_text(encoding="utf-8").splitlines()
     start = lines.index("| table | fields (default) |")
@@ -405,7 +405,7 @@ def test_docs_table_and_full_example_follow_the_schema():
 
 def test_demo_spec_fits_the_bundled_model():
     """`make demo` needs the bundled model's classes and length (checked once the model exists)."""
-    from kinetic_gan_addon.batch import driver
+    from kinetic_gan_addon.batch.core import driver
 
     if not (REPO / "models" / "cmu_default.safetensors").is_file():
         pytest.skip("the bundled model models/cmu_default.safetensors is not there yet")
@@ -416,7 +416,7 @@ def test_demo_spec_fits_the_bundled_model():
 def test_implausible_draws_are_redrawn_deterministically(tmp_path):
     from model_support import random_generator
 
-    from kinetic_gan_addon.batch import motion
+    from kinetic_gan_addon.batch.core import motion
     from kinetic_gan_addon.deps import model_runtime, submodule
 
     quality = submodule("model_runtime.quality")

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from kinetic_gan_addon.batch.plan import build_plan
-from kinetic_gan_addon.batch.spec import HDRI_NAMES, SpecError, spec_from_dict
+from kinetic_gan_addon.batch.core.plan import build_plan
+from kinetic_gan_addon.batch.core.spec import HDRI_NAMES, SpecError, spec_from_dict
 
 
 def _spec(lighting, **extra):
@@ -40,7 +40,7 @@ def test_bad_hdri_fields_are_named(lighting, match):
 
 def test_every_hdri_ships_with_this_blender():
     pytest.importorskip("bpy")
-    from kinetic_gan_addon.batch.world import hdri_path
+    from kinetic_gan_addon.batch.blender.world import hdri_path
 
     assert all(hdri_path(n).stat().st_size > 1000 for n in HDRI_NAMES)
     with pytest.raises(FileNotFoundError, match="no world HDRI 'moon'"):
@@ -51,8 +51,8 @@ def test_a_cycles_frame_is_backed_by_its_hdri(tmp_path):
     bpy = pytest.importorskip("bpy")
     from batch_support import random_model
 
-    from kinetic_gan_addon.batch import worker
-    from kinetic_gan_addon.batch.spec import check_classes
+    from kinetic_gan_addon.batch.blender import worker
+    from kinetic_gan_addon.batch.core.spec import check_classes
     from kinetic_gan_addon.deps import model_runtime
 
     model = random_model(tmp_path / "tiny.safetensors")

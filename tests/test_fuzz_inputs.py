@@ -19,8 +19,8 @@ from bvh_support import BVH
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from kinetic_gan_addon.batch import driver, files, limits
-from kinetic_gan_addon.batch.spec import SpecError, parse_spec
+from kinetic_gan_addon.batch.core import driver, files, limits
+from kinetic_gan_addon.batch.core.spec import SpecError, parse_spec
 from model_runtime.checkpoint import CheckpointError, load_checkpoint
 from model_runtime.data import ntu_skeleton as ns
 from model_runtime.data.bvh import read_bvh

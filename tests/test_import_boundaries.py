@@ -207,3 +207,58 @@ def test_every_project_module_is_read():
     assert {"model_runtime.torch_backend", "rigs.solver", "kinetic_gan_addon.deps"} <= {
         module_name(p) for p in project_files()
     }
+
+
+BATCH_CORE = "kinetic_gan_addon/batch/core"
+# what the batch core may import of the add-on: itself and deps.py (model_runtime, rigs)
+CORE_MAY = ("kinetic_gan_addon.batch.core", "kinetic_gan_addon.deps")
+
+
+def core_offenders(path: Path, source: str | None = None) -> list[str]:
+    """Imports of a batch-core module that reach Blender, the adapter or the add-on's Blender
+    side (anything of the add-on but the core and deps.py)."""
+    out = []
+    for i in imports(path, source=source):
+        ours = i.name == "kinetic_gan_addon" or i.name.startswith("kinetic_gan_addon.")
+        if i.name.split(".")[0] in BLENDER_MODULES or (ours and not i.name.startswith(CORE_MAY)):
+            out.append(f"{_rel(path)}:{i.line} {i.name}")
+    return out
+
+
+def test_the_batch_core_imports_nothing_of_blender_or_its_adapter():
+    """The batch renderer's core is bpy-free: no Blender module, nothing of its Blender adapter
+    (``batch/blender/``) or of the add-on's Blender side, at module level or in a function."""
+    assert [o for p in _py_files(BATCH_CORE) for o in core_offenders(p)] == []
+
+
+@pytest.mark.parametrize(
+    ("source", "bad"),
+    [
+        ("def f():\n    from ..blender import worker\n", True),
+        ("from ...compat import render\n", True),
+        ("import bpy\n", True),
+        ("from . import files\nfrom ...deps import rigs\n", False),
+    ],
+)
+def test_the_core_rule_sees_relative_and_function_imports(source, bad):
+    probe = REPO / BATCH_CORE / "probe.py"
+    assert bool(core_offenders(probe, source)) == bad
+
+
+def test_the_batch_core_imports_where_bpy_cannot(tmp_path):
+    """Every core module imports in a Python whose ``bpy`` (and mathutils) import fails."""
+    import subprocess
+    import sys
+
+    names = [module_name(p) for p in _py_files(BATCH_CORE) if p.name != "__main__.py"]
+    code = textwrap.dedent(f"""
+        import importlib, sys
+        for blocked in {sorted(BLENDER_MODULES)!r}:
+            sys.modules[blocked] = None
+        for name in {names!r}:
+            importlib.import_module(name)
+        print("imported", len({names!r}))
+    """)
+    res = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert f"imported {len(names)}" in res.stdout and len(names) >= 20

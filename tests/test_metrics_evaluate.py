@@ -96,3 +96,14 @@ def test_cached_classifier_is_reused_only_for_the_same_train_split(tmp_path):
     logs.clear()
     get_classifier(path, data, epochs=1, log=logs.append)
     assert any("trained on other data" in m for m in logs) and path.read_bytes() != first
+
+
+def test_default_files_are_where_the_repository_keeps_them():
+    """The evaluation classifier's default file and the inference bench's fixture are found
+    from the modules' own place: models/ of this repository, ../shared beside it."""
+    from model_runtime.train import evaluate, inference_bench
+
+    repo = Path(__file__).resolve().parents[1]
+    assert evaluate.DEFAULT_CLASSIFIER == repo / "models" / "cmu_eval_classifier.pt"
+    assert evaluate.DEFAULT_CLASSIFIER.is_file()
+    assert inference_bench.FIXTURE.is_relative_to(repo.parent / "shared" / "fixtures")

@@ -3,7 +3,7 @@
 ``python -m kinetic_gan_addon.batch render SPEC.toml --out DIR`` (with the ``bpy`` module) or
 ``blender -b -P kinetic_gan_addon/batch/blender_entry.py -- SPEC.toml --out DIR``.
 
-bpy-free: ``spec``, ``plan``, ``cameras``, ``pose``, ``motion``, ``clipdata``, ``manifest``,
-``files``, ``mp4``, ``png``, ``pyskl``, ``progress``. Blender side: ``stage`` (the scene) and
-``worker`` (:func:`worker.render_clip`, one clip in any process); ``driver`` runs a spec.
+``core``: everything bpy-free (spec, plan, cameras, body geometry, motion, labels, label channels,
+data-set files, the driver, the Ray engine); ``blender``: the adapter that stages and renders a
+clip; this package's ``cli``, ``ray_cli``, ``ray_bench`` and ``blender_entry`` join the two.
 """

@@ -4,7 +4,7 @@ import argparse
 import sys
 
 from . import ray_cli  # argument definitions only; Ray itself is imported on use
-from .spec import SpecError
+from .core.spec import SpecError
 
 
 def parser() -> argparse.ArgumentParser:
@@ -45,30 +45,34 @@ def main(argv=None) -> int:
     args = parser().parse_args(argv)
     try:
         if args.command == "render":
-            from . import driver
+            from .core import driver
 
             if args.dry_run:
                 driver.describe(driver.prepare(args.spec, args.shard, full=False))
                 return 0
             if args.engine == "ray":
-                from . import ray_engine  # the only path that imports Ray
+                from .blender import ray_tasks
+                from .core import ray_engine  # the only path that imports Ray
 
                 try:
                     summary = ray_engine.render(
-                        args.spec, args.out, args.shard, address=args.address, workers=args.workers
-                    )
+                        args.spec, args.out, args.shard, address=args.address,
+                        workers=args.workers, tasks=ray_tasks,
+                    )  # fmt: skip
                 except ray_engine.RayMissing as exc:
                     print(f"error: {exc}", file=sys.stderr)
                     return 2
             else:
-                summary = driver.render(args.spec, args.out, args.shard)
+                from .blender import worker  # bpy from here on
+
+                summary = driver.render(args.spec, args.out, args.shard, clips=worker)
             return 130 if summary["stopped_by"] else 0
         if args.command == "memory-bench":
-            from . import memory_bench
+            from .blender import memory_bench
 
             memory_bench.main(args)
             return 0
-        from . import bench
+        from .blender import bench
 
         bench.main(args)
         return 0

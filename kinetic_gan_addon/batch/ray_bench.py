@@ -12,7 +12,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from . import driver, manifest, ray_engine
+from .blender import ray_tasks, worker
+from .core import driver, manifest, ray_engine
 
 
 def _rates(s: dict) -> dict:
@@ -49,13 +50,19 @@ def run(spec_path, workers=(1, 2), out=None, repeat: int = 1, stream=sys.stdout)
             ray, owned = ray_engine.connect(None, max(workers))
             try:
                 for round_ in range(repeat):
-                    keep("local", driver.render(spec_path, root / f"local_{round_}", stream=log))
+                    local = driver.render(spec_path, root / f"local_{round_}", stream=log,
+                                          clips=worker)  # fmt: skip
+                    keep("local", local)
                     for n in workers:
                         keep(
                             f"ray{n}",
                             ray_engine.render(
-                                spec_path, root / f"ray{n}_{round_}", workers=n, stream=log
-                            ),
+                                spec_path,
+                                root / f"ray{n}_{round_}",
+                                workers=n,
+                                stream=log,
+                                tasks=ray_tasks,
+                            ),  # fmt: skip
                         )
             finally:
                 if owned:

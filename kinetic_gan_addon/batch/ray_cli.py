@@ -5,7 +5,7 @@ calls the same :func:`.ray_engine.render`)."""
 import argparse
 import sys
 
-from .spec import SpecError
+from .core.spec import SpecError
 
 
 def parser() -> argparse.ArgumentParser:
@@ -37,15 +37,17 @@ def add_ray_arguments(p: argparse.ArgumentParser) -> None:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from .ray_engine import RayMissing
+    from .core.ray_engine import RayMissing
 
     try:
         if args.command == "render":
-            from . import ray_engine
+            from .blender import ray_tasks
+            from .core import ray_engine
 
             summary = ray_engine.render(
-                args.spec, args.out, args.shard, address=args.address, workers=args.workers
-            )
+                args.spec, args.out, args.shard, address=args.address, workers=args.workers,
+                tasks=ray_tasks,
+            )  # fmt: skip
             return 130 if summary["stopped_by"] else 0
         from . import ray_bench
 

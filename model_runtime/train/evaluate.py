@@ -30,7 +30,7 @@ from ..normalisation import to_metres, to_normalised
 from .metrics import EvalContext, calc_metrics, list_metrics
 from .metrics.mmd import bandwidths
 
-DEFAULT_CLASSIFIER = Path(__file__).resolve().parent.parent / "models" / "cmu_eval_classifier.pt"
+DEFAULT_CLASSIFIER = Path(__file__).resolve().parents[2] / "models" / "cmu_eval_classifier.pt"
 
 COLUMNS = [
     ("mmd_a", "MMD_a", "{:.4f}"),

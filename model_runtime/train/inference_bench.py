@@ -23,7 +23,7 @@ from ..numpy_backend import NumpyGenerator
 from ..sampling import draw_inputs
 
 FIXTURE = (
-    Path(__file__).resolve().parents[2] / "shared/fixtures/kinetic_gan_reference/ntu60_mlp4_t64.pth"
+    Path(__file__).resolve().parents[3] / "shared/fixtures/kinetic_gan_reference/ntu60_mlp4_t64.pth"
 )
 
 

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..deps import model_runtime
+from ...deps import model_runtime
 
 DEFAULT_PSI = model_runtime.DEFAULT_PSI
 MAX_SEQUENCE_FRAMES = model_runtime.MAX_FRAMES

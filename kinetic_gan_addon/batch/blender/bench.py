@@ -19,7 +19,8 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from . import driver, manifest, worker
+from ..core import driver, manifest
+from . import worker
 from .stage import quiet_stdout
 
 DEFAULT_SPEC = """\
@@ -49,8 +50,8 @@ def default_spec(
 ) -> Path:
     """Write the built-in bench spec (the model's first class, ``clips`` clips, Workbench) into
     ``folder``; ``extra`` is TOML appended to it (cameras, outputs, character)."""
-    from . import motion
-    from .spec import spec_from_dict
+    from ..core import motion
+    from ..core.spec import spec_from_dict
 
     p = folder / name
     _, info = motion.load(spec_from_dict({"model": {"path": model}}, p))

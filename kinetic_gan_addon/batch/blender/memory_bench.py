@@ -21,7 +21,8 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from . import bench, driver, manifest, memory, worker
+from ..core import driver, manifest, memory
+from . import bench, worker
 
 # Appended to the bench's built-in spec (frames and resolution set there).
 EXTRA_SPEC = """

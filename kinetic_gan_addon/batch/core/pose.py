@@ -15,7 +15,7 @@ Blender's pose rule for bones that inherit rotation and scale is
 
 import numpy as np
 
-from ..deps import rigs
+from ...deps import rigs
 
 # bone: (head joint, tail joint, twist reference (from, to) or None)
 _SIDE = {}

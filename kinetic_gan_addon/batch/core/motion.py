@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..deps import model_runtime
+from ...deps import model_runtime
 from .spec import Spec, SpecError
 
 

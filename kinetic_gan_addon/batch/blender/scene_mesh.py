@@ -4,7 +4,7 @@ channels of :mod:`.channels`: every visible mesh object, deformed, in world metr
 import bpy
 import numpy as np
 
-from .channels import FLOOR, OTHER, PERSON
+from ..core.channels import FLOOR, OTHER, PERSON
 
 
 def descends_from(obj, root) -> bool:

@@ -21,7 +21,6 @@ import dataclasses
 import importlib.util
 import os
 import shutil
-import socket
 import sys
 import time
 from pathlib import Path
@@ -40,36 +39,6 @@ PRIVATE_CLUSTER_ENV = {
     "RAY_USAGE_STATS_ENABLED": "0",
     "RAY_worker_niceness": "0",
 }
-
-
-# -- the worker side --------------------------------------------------------------------------
-def _worker_name() -> str:
-    return f"{socket.gethostname()}:{os.getpid()}"
-
-
-def _prepare_task(spec, engine: str | None) -> dict:
-    """Build this worker's scene for ``spec`` (checks the character file; resolves the engine)."""
-    from . import worker
-
-    w = worker.worker_for(spec, engine)
-    return {"engine": w.engine, "worker": _worker_name()}
-
-
-def _render_task(spec, item, out_dir: str, preview: bool, engine: str) -> dict:
-    """Render one clip with the local renderer's code; returns its entries and timings."""
-    from . import worker
-
-    start = time.perf_counter()
-    w = worker.worker_for(spec, engine)
-    engine_before = w.render_seconds
-    entries = worker.render_clip(item, Path(out_dir), spec, preview=preview, engine=engine)
-    return {
-        "clip": item.name,
-        "files": entries,
-        "worker": _worker_name(),
-        "seconds": time.perf_counter() - start,
-        "engine_s": w.render_seconds - engine_before,
-    }
 
 
 # -- the driver side --------------------------------------------------------------------------
@@ -166,9 +135,13 @@ def render(
     workers: int | None = None,
     max_retries: int = MAX_RETRIES,
     stream=sys.stderr,
+    tasks,
 ) -> dict:
     """Render (the shard of) a spec into ``out`` on Ray; returns the local run's summary.
 
+    :param tasks: the task bodies a Ray worker runs, the Blender adapter's
+        :mod:`..blender.ray_tasks` (``prepare_task``, ``render_task``), given by the command
+        line; the core does not import it.
     :param address: a running cluster (``"auto"`` or ``HOST:PORT``); None starts a private
         cluster on this machine with ``workers`` CPUs (all cores by default).
     :param workers: clips rendered at once (default: every CPU of the cluster).
@@ -184,17 +157,17 @@ def render(
     p = driver.prepare(spec_path, shard_text)
     ray, owned = connect(address, workers)
     try:
-        return _run(ray, p, Path(out), workers, max_retries, stream, t0)
+        return _run(ray, p, Path(out), workers, max_retries, stream, t0, tasks)
     finally:
         if owned:
             ray.shutdown()
 
 
-def _run(ray, p: driver.Prepared, out: Path, workers, max_retries, stream, t0) -> dict:
+def _run(ray, p: driver.Prepared, out: Path, workers, max_retries, stream, t0, tasks) -> dict:
     n_workers = max(1, int(workers or ray.cluster_resources().get("CPU", 1)))
     spec_ref = ray.put(p.spec)
-    prepare_task = ray.remote(num_cpus=1, max_retries=max_retries)(_prepare_task)
-    render_task = ray.remote(num_cpus=1, max_retries=max_retries)(_render_task)
+    prepare_task = ray.remote(num_cpus=1, max_retries=max_retries)(tasks.prepare_task)
+    render_task = ray.remote(num_cpus=1, max_retries=max_retries)(tasks.render_task)
     # One set-up task per worker, at once: each worker imports bpy, settles the engine (the GL
     # probe) and builds its scene (a bad character file fails here), before anything is written.
     try:

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..deps import rigs
+from ...deps import rigs
 from . import pose as _pose
 
 J = rigs.J

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..deps import model_runtime
+from ...deps import model_runtime
 from .cameras import camera_path, intrinsics
 from .spec import ENGINES, HDRI_NAMES, CameraSpec, Jitter, Spec, SpecError
 

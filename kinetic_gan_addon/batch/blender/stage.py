@@ -18,16 +18,16 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
-from .. import bridge, scene
-from ..compat import actions
-from ..compat import render as compat_render
-from ..deps import rigs
-from . import appearance as dressing
-from . import body as bodies
-from . import pose as posing
+from ... import bridge, scene
+from ...compat import actions
+from ...compat import render as compat_render
+from ...deps import rigs
+from ..core import appearance as dressing
+from ..core import body as bodies
+from ..core import pose as posing
+from ..core.cameras import blender_matrix_world
+from ..core.spec import Spec, SpecError
 from . import world as worlds
-from .cameras import blender_matrix_world
-from .spec import Spec, SpecError
 
 MANNEQUIN_RGBA = (0.8, 0.55, 0.35, 1.0)
 FLOOR_RGBA = (0.55, 0.55, 0.55, 1.0)

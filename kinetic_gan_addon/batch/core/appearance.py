@@ -23,7 +23,7 @@ import hashlib
 
 import numpy as np
 
-from ..deps import rigs
+from ...deps import rigs
 from .body import Body
 
 J = rigs.J

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..deps import model_runtime
+from ...deps import model_runtime
 
 PARTIAL = model_runtime.PARTIAL
 temp_path = model_runtime.temp_path  # the one temporary-name scheme (model_runtime.atomic)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..deps import model_runtime
+from ...deps import model_runtime
 from . import channels, files, raster
 from .cameras import opencv_to_kinect, project, to_camera
 from .motion import ModelInfo

@@ -6,7 +6,7 @@ Order of work, so that a bad spec writes nothing and a killed run loses at most 
    the scene (a user character's file and armature are checked here) — nothing written yet;
 2. create the output folder, delete temporary files of dead runs, read the manifest and keep
    clips whose files still match their row;
-3. render each remaining clip of this shard (:func:`worker.render_clip`) and append its row;
+3. render each remaining clip of this shard (the adapter's ``worker.render_clip``) and append its row;
 4. when the whole plan is done, rewrite the manifest in plan order and write the data-set files
    (PYSKL annotations, contact sheet).
 
@@ -297,13 +297,15 @@ def finish(out: Path, p: Prepared) -> list[Path]:
     return written
 
 
-def render(spec_path, out, shard_text=None, stream=sys.stderr) -> dict:
-    """Render (the shard of) a spec into ``out``; returns the summary."""
+def render(spec_path, out, shard_text=None, stream=sys.stderr, *, clips) -> dict:
+    """Render (the shard of) a spec into ``out``; returns the summary.
+
+    :param clips: what renders a clip in this process: the Blender adapter's
+        :mod:`..blender.worker` (``worker_for(spec)``, ``render_clip(item, out, spec, preview)``),
+        given by the command line; the core does not import it."""
     t0 = time.perf_counter()
     p = prepare(spec_path, shard_text)
-    from . import worker  # bpy from here on
-
-    engine_worker = worker.worker_for(p.spec)  # builds the scene: checks the character file
+    engine_worker = clips.worker_for(p.spec)  # builds the scene: checks the character file
     out = Path(out)
     todo, skipped, previews = open_out_dir(out, p, stream)
     frames_per_clip = p.spec.motion.frames * len(p.spec.cameras)
@@ -319,7 +321,7 @@ def render(spec_path, out, shard_text=None, stream=sys.stderr) -> dict:
         for item in todo:
             if stop.requested:
                 break
-            entries = worker.render_clip(item, out, p.spec, preview=item.name in previews)
+            entries = clips.render_clip(item, out, p.spec, preview=item.name in previews)
             manifest.append(out, _row(item, entries))
             done += 1
             progress.update(done, item.name)

@@ -13,10 +13,10 @@ import re
 import shutil
 from pathlib import Path
 
-from ..compat import render as compat_render
-from . import channels, clipdata, files, manifest, memory, motion, png
-from .plan import PlanItem
-from .spec import Spec
+from ...compat import render as compat_render
+from ..core import channels, clipdata, files, manifest, memory, motion, png
+from ..core.plan import PlanItem
+from ..core.spec import Spec
 
 CLIPS = "clips"
 PREVIEW = "preview.png"
