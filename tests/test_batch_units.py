@@ -375,6 +375,30 @@ def test_a_flat_record_of_an_older_version_is_the_same_spec(tmp_path):
         driver._check_out_dir(out, spec)
 
 
+def test_a_record_from_before_a_field_existed_is_the_same_spec_at_its_default(tmp_path):
+    """A data set made before ``[outputs] masks`` (or any later field) existed resumes with the
+    same spec; a spec that sets the new field away from its default is another data set."""
+    from kinetic_gan_addon.batch.core import driver
+
+    (tmp_path / "m.safetensors").write_bytes(b"weights")
+    text = "[model]\npath = 'm.safetensors'\n\n" + MINIMAL
+    spec = parse_spec(write_spec(tmp_path, text))
+    out = tmp_path / "out"
+    out.mkdir()
+    driver._check_out_dir(out, spec)
+    record = out / driver.SPEC_RECORD
+    old = json.loads(record.read_text())
+    for key in ("masks", "depth", "visibility"):
+        del old["outputs"][key]
+    record.write_text(json.dumps(old))
+    manifest.append(out, {"clip": "S001P001R001A001", "files": []})  # a finished clip
+    driver._check_out_dir(out, spec)  # resumed
+    record.write_text(json.dumps(old))
+    masked = parse_spec(write_spec(tmp_path, text + "\n[outputs]\nmasks = true\n", "m.toml"))
+    with pytest.raises(driver.OutDirError, match=r"differs in: outputs\.masks\)"):
+        driver._check_out_dir(out, masked)
+
+
 def test_docs_table_and_full_example_follow_the_schema():
     """docs/BATCH.md's table of the spec is what the schema renders, and examples/full.toml has
     every field of every table under that table: set, or commented out where the field's default

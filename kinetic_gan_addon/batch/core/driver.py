@@ -160,6 +160,28 @@ def _spec_record(spec: Spec) -> dict:
     return json.loads(json.dumps(d))
 
 
+def _with_new_fields(have):
+    """A record of an older version, with the fields added since at their defaults: a field that
+    did not exist then behaved as its default does now (``outputs.masks`` false, no
+    occluders), so the same spec is still the same data set."""
+    if not isinstance(have, dict):
+        return have
+    defaults = json.loads(json.dumps(dataclasses.asdict(Spec(path=""))))
+
+    def fill(rec: dict, base: dict) -> dict:
+        out = dict(rec)
+        for k, v in base.items():
+            if k not in out:
+                out[k] = v
+            elif isinstance(out[k], dict) and isinstance(v, dict):
+                out[k] = fill(out[k], v)
+        return out
+
+    defaults.pop("path")
+    defaults.pop("cameras")  # a list: an older record always had it
+    return fill(have, defaults)
+
+
 def _differences(have, want: dict, prefix: str = "") -> list[str]:
     """The fields in which a record differs from ``want``, by dotted name (``motion.seed``)."""
     if not isinstance(have, dict):
@@ -226,7 +248,7 @@ def _check_out_dir(out: Path, spec: Spec) -> None:
         if have != want:
             # a flat record of an older version: the same spec is the same data set (and
             # the record is rewritten in today's shape)
-            have = nested_record(have)
+            have = _with_new_fields(nested_record(have))
             if have != want and manifest.read(out):
                 if have is None:
                     raise OutDirError(
