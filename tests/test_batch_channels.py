@@ -12,7 +12,7 @@ bpy = pytest.importorskip("bpy")
 from batch_support import random_model  # noqa: E402
 
 from kinetic_gan_addon.batch.blender import scene_mesh, worker  # noqa: E402
-from kinetic_gan_addon.batch.core import channels, plan, png, raster  # noqa: E402
+from kinetic_gan_addon.batch.core import channels, driver, plan, png, raster  # noqa: E402
 from kinetic_gan_addon.batch.core.cameras import project  # noqa: E402
 from kinetic_gan_addon.batch.core.spec import parse_spec  # noqa: E402
 
@@ -188,3 +188,69 @@ def test_skeleton_tracking_states_follow_visibility(rendered):
     states = np.array(states)
     expected = np.where(inframe, np.where(codes == raster.VISIBLE, 2, 1), 0)
     np.testing.assert_array_equal(states, expected)
+
+
+OCCLUDED_SPEC = """\
+[model]
+path = "default"
+backend = "numpy"
+
+[motion]
+classes = ["walk"]
+frames = 3
+seed = 4
+
+[occluders]
+count = 2
+distance = [0.8, 1.0]
+spread = 0
+width = [0.9, 1.0]
+height = [1.2, 1.3]
+
+[render]
+resolution = [320, 240]
+
+[outputs]
+video = "none"
+pyskl = false
+contact_sheet = false
+masks = true
+visibility = true
+
+[[cameras]]
+azimuth = 0
+distance = 4.0
+"""
+
+
+def test_occluders_stand_between_camera_and_person_and_hide_the_legs(tmp_path):
+    """Two boxes placed towards the only camera: they are in the mask as other objects, the
+    joints behind them are coded hidden by another object, and labels.json records them (the
+    bundled model's walk: a body on the floor)."""
+    (tmp_path / "spec.toml").write_text(OCCLUDED_SPEC, "utf-8")
+    prepared = driver.prepare(tmp_path / "spec.toml")
+    spec, item = prepared.spec, prepared.plan[0]
+    assert item.class_name == "walk" and len(item.occluders) == 2 and {o.toward_camera for o in item.occluders} == {1}
+    try:
+        worker.render_clip(item, tmp_path / "out", spec)
+        clip = worker.clip_dir(tmp_path / "out", item)
+        lab = json.loads((clip / "labels.json").read_text())
+        assert [o["toward_camera"] for o in lab["occluders"]] == [1, 1]
+        assert all(1.2 <= o["size"][2] <= 1.3 for o in lab["occluders"])
+        sample = item.video_name(item.cameras[0])
+        mask = png.read(clip / f"{sample}_mask/000001.png")
+        assert (mask == channels.OTHER).sum() > 1000
+        codes = np.load(clip / "visibility_C001.npy")
+        ankles = [model_runtime_joint("AnkleLeft"), model_runtime_joint("AnkleRight")]
+        assert (codes[:, ankles] == raster.OCCLUDED).mean() > 0.5
+        head = model_runtime_joint("Head")
+        assert (codes[:, head] == raster.VISIBLE).all()  # 1.3 m boxes leave the head in sight
+    finally:
+        worker._WORKERS.clear()
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def model_runtime_joint(name: str) -> int:
+    from kinetic_gan_addon.deps import rigs
+
+    return rigs.J[name]

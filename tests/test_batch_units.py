@@ -473,3 +473,33 @@ def test_implausible_option_is_checked(tmp_path):
     text = MINIMAL.replace("[motion]", '[motion]\nimplausible = "skip"')
     with pytest.raises(SpecError, match=r"implausible.*expected one of redraw, keep"):
         parse_spec(write_spec(tmp_path, text, "bad.toml"))
+
+
+def test_occluders_are_drawn_from_their_own_stream(tmp_path):
+    """Boxes per clip within the spec's ranges, each towards one of the cameras; a spec with
+    occluders draws every other value exactly as the same spec without them."""
+    plain = parse_spec(write_spec(tmp_path, MINIMAL))
+    occ = "\n[occluders]\ncount = [1, 3]\ndistance = [0.8, 1.2]\nheight = 1.0\n"
+    boxed = parse_spec(write_spec(tmp_path, MINIMAL + occ, "b.toml"))
+    names = ["walk", "jump", "run"]
+    a = plan.build_plan(plain, names, [0, 1, 2])
+    b = plan.build_plan(boxed, names, [0, 1, 2])
+    assert all(item.occluders == () for item in a)
+    for x, y in zip(a, b, strict=True):
+        assert (x.psi, x.cameras, x.lighting, x.seed) == (y.psi, y.cameras, y.lighting, y.seed)
+        assert 1 <= len(y.occluders) <= 3
+        for o in y.occluders:
+            assert 0.8 <= o.distance <= 1.2 and o.size[2] == 1.0
+            cam = next(c for c in y.cameras if c.index == o.toward_camera)
+            assert abs(o.azimuth - cam.azimuth) <= boxed.occluders.spread
+    assert [i.occluders for i in b] == [
+        i.occluders for i in plan.build_plan(boxed, names, [0, 1, 2])
+    ]
+    assert len({len(i.occluders) for i in plan.build_plan(boxed, names, list(range(3)) * 4)}) > 1
+    for bad, where in (
+        ("count = 1.5", "count"),
+        ("count = 9", "count"),
+        ("distance = 0.1", "distance"),
+    ):
+        with pytest.raises(SpecError, match=f"occluders.{where}"):
+            parse_spec(write_spec(tmp_path, MINIMAL + f"\n[occluders]\n{bad}\n", "bad.toml"))

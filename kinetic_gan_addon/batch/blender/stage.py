@@ -93,6 +93,8 @@ class Stage:
             }
         self.cameras = [self._add_camera(i) for i in range(len(spec.cameras))]
         self.sun = self._add_sun()
+        self.boxes = []  # [occluders]: a pool of box objects, grown on demand, kept between clips
+        self._box_material = None
         self.render_seconds = 0.0  # time spent inside the engine's render calls
 
     # -- set-up ------------------------------------------------------------------------------
@@ -307,6 +309,41 @@ class Stage:
             self._rest, result.rotations, result.root_location, result.root_bone
         )
         return heads @ world[:3, :3].T + world[:3, 3]
+
+    def _add_box(self, i: int):
+        """A unit box (corners at ±1) with the colour attribute and material of the body."""
+        mesh = bpy.data.meshes.new(f"KGAN_Occluder{i}")
+        corners = [(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+        quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+        mesh.from_pydata(corners, [], quads)
+        if self._box_material is None:
+            self._box_material = body_material("KGAN_Occluder")
+        mesh.materials.append(self._box_material)
+        colours = mesh.color_attributes.new(BODY_COLORS, "FLOAT_COLOR", "POINT")
+        mesh.color_attributes.active_color = colours
+        obj = bpy.data.objects.new(f"KGAN_Occluder{i}", mesh)
+        self.scene.collection.objects.link(obj)
+        return obj
+
+    def place_occluders(self, occluders, root) -> None:
+        """Stand the clip's boxes (:class:`..core.plan.Occluder`) around the mean root position
+        ``root (3,)`` and hide the pool's other boxes."""
+        while len(self.boxes) < len(occluders):
+            self.boxes.append(self._add_box(len(self.boxes)))
+        for i, obj in enumerate(self.boxes):
+            obj.hide_render = obj.hide_viewport = i >= len(occluders)
+            if i >= len(occluders):
+                continue
+            o = occluders[i]
+            w, d, h = o.size
+            x, y, _ = o.centre(root)
+            obj.location = (x, y, h / 2)
+            obj.rotation_euler = (0.0, 0.0, math.radians(o.azimuth + o.yaw))
+            obj.scale = (w / 2, d / 2, h / 2)
+            rgba = (*o.rgb, 1.0)
+            obj.color = rgba
+            colours = obj.data.color_attributes[BODY_COLORS]
+            colours.data.foreach_set("color", np.tile(rgba, 8).astype(np.float32))
 
     def light(self, lighting) -> None:
         sc = self.scene

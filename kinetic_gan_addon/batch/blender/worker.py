@@ -87,6 +87,8 @@ def render_clip(
         views = clipdata.clip_cameras(item, joints, spec.render.resolution)
         rig_joints = worker.stage.pose(item.name, joints, item.fps)
         worker.stage.light(item.lighting)
+        if item.occluders or worker.stage.boxes:
+            worker.stage.place_occluders(item.occluders, clipdata.mean_root(joints))
         out = spec.outputs
         traced = channels.ChannelWriter(stage_dir, views, joints, spec.render.resolution,
                                         out.masks, out.depth, out.visibility)  # fmt: skip

@@ -34,10 +34,28 @@ class View:
         return self.extrinsics if self.camera.moves else self.extrinsics[0]
 
 
+def mean_root(joints: np.ndarray) -> np.ndarray:
+    """``(3,)`` the clip's mean SpineBase position: what cameras aim at and occluders stand
+    around."""
+    return joints[:, SPINE_BASE].mean(axis=0)
+
+
+def occluder_labels(item: PlanItem, joints: np.ndarray) -> list[dict]:
+    """The ``occluders`` record of ``labels.json``: each box's footprint centre (world metres),
+    size (width, thickness, height), turn about +Z, colour and the camera it was placed towards."""
+    root = mean_root(joints)
+    return [
+        {"centre": [round(float(v), 6) for v in o.centre(root)], "size": list(o.size),
+         "yaw_deg": round(o.azimuth + o.yaw, 6), "rgb": list(o.rgb),
+         "toward_camera": o.toward_camera}
+        for o in item.occluders
+    ]  # fmt: skip
+
+
 def clip_cameras(item: PlanItem, joints: np.ndarray, resolution) -> list[View]:
     """Cameras aimed at ``height`` m over the clip's mean SpineBase position (moving over the
     clip when the camera has orbit, dolly or shake: ``CameraPlan.extrinsics``)."""
-    root = joints[:, SPINE_BASE].mean(axis=0)
+    root = mean_root(joints)
     views = []
     for cam in item.cameras:
         target = np.array([root[0], root[1], cam.height])
@@ -190,6 +208,8 @@ def write_clip_data(
         "redraws": drawn.redraws if drawn is not None else 0,
         "motion_seed": drawn.motion_seed if drawn is not None else item.seed,
     }
+    if item.occluders:  # recorded only for clips that have them
+        lab["occluders"] = occluder_labels(item, joints)
     files.write_json(stage / "labels.json", lab, False)
     names.append("labels.json")
     files.write_npy(stage / "joints3d.npy", joints.astype(np.float32), False)

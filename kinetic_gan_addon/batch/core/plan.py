@@ -59,6 +59,26 @@ class Lighting:
 
 
 @dataclass(frozen=True)
+class Occluder:
+    """A box on the floor, placed relative to the clip's mean SpineBase position: ``azimuth``
+    degrees about +Z from the front (+Y, as a camera's) and ``distance`` m away, turned by
+    ``yaw`` degrees; ``size`` (width, thickness, height) in metres, ``rgb`` linear colour."""
+
+    azimuth: float
+    distance: float
+    yaw: float
+    size: tuple[float, float, float]
+    rgb: tuple[float, float, float]
+    toward_camera: int  # the C of the camera it was placed towards
+
+    def centre(self, root) -> np.ndarray:
+        """World centre of its footprint (z = 0) for the clip's mean root ``(3,)``."""
+        az = math.radians(self.azimuth)
+        return np.array([root[0] - self.distance * math.sin(az),
+                         root[1] + self.distance * math.cos(az), 0.0])  # fmt: skip
+
+
+@dataclass(frozen=True)
 class PlanItem:
     """One clip: everything a worker needs besides the spec (plain data, picklable)."""
 
@@ -77,6 +97,7 @@ class PlanItem:
     # an untrimmed clip: (class id, frames) per segment in order ([motion] sequences); empty
     # for a clip of one action
     segments: tuple[tuple[int, int], ...] = ()
+    occluders: tuple[Occluder, ...] = ()  # [occluders]: none unless the spec asks
 
     def frame_classes(self) -> np.ndarray:
         """``(frames,)`` int64: the class id of every frame."""
@@ -93,7 +114,7 @@ class PlanItem:
         return asdict(self)
 
 
-SHAKE_STREAM, HDRI_STREAM = 1, 2  # extra words of a clip's seed for the draws added later
+SHAKE_STREAM, HDRI_STREAM, OCCLUDER_STREAM = 1, 2, 3  # extra words of a clip's seed for later draws
 
 
 def _num(value: int) -> str:
@@ -205,6 +226,7 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
             hdri_strength=round(_uniform(hdri_rng, light.hdri_strength), 6),
             hdri_rotation=round(float(hdri_rng.uniform(0.0, 360.0)), 6),
         )
+    occluders = _occluders(spec.occluders, cameras, np.random.default_rng([*key, OCCLUDER_STREAM]))
     return PlanItem(
         index=index,
         name=clip_name(spec.dataset.setup, performer, rep, codes[class_id]),
@@ -219,7 +241,27 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
         cameras=tuple(cameras),
         lighting=lighting,
         segments=segments,
+        occluders=occluders,
     )
+
+
+def _occluders(occ, cameras, rng) -> tuple[Occluder, ...]:
+    """``[occluders]``: how many boxes, each towards a camera drawn at random."""
+    lo, hi = (int(c) for c in occ.count)
+    n = int(rng.integers(lo, hi + 1)) if hi > 0 else 0
+    out = []
+    for _ in range(n):
+        cam = cameras[int(rng.integers(len(cameras)))]
+        out.append(Occluder(
+            azimuth=round(cam.azimuth + float(rng.uniform(-occ.spread, occ.spread)), 6),
+            distance=round(_uniform(rng, occ.distance), 6),
+            yaw=round(float(rng.uniform(-30.0, 30.0)), 6),
+            size=tuple(round(_uniform(rng, r), 6) for r in (occ.width, occ.thickness, occ.height)),
+            rgb=_hsv_to_rgb(float(rng.uniform()), float(rng.uniform(0.1, 0.6)),
+                            float(rng.uniform(0.2, 0.8))),
+            toward_camera=cam.index,
+        ))  # fmt: skip
+    return tuple(out)
 
 
 def parse_shard(text: str) -> tuple[int, int]:

@@ -443,6 +443,28 @@ class LightingSpec(_Table):
 
 
 @dataclass(frozen=True)
+class OccludersSpec(_Table):
+    """``[occluders]``: boxes standing between the person and the cameras, drawn per clip."""
+
+    count: tuple[float, float] = opt(
+        (0.0, 0.0), _range, ": boxes per clip (an integer or `[lo, hi]`; 0: none)", lo=0.0, hi=8.0
+    )
+    distance: tuple[float, float] = opt(
+        (0.7, 1.5), _range, ": metres from the person, towards a camera drawn per box", lo=0.3
+    )
+    spread: float = opt(
+        25.0, _float, ": degrees either side of that camera's azimuth", lo=0.0, hi=180.0
+    )
+    width: tuple[float, float] = opt((0.4, 1.0), _range, unit="m", lo=0.05, hi=5.0)
+    height: tuple[float, float] = opt((0.5, 1.4), _range, unit="m", lo=0.05, hi=5.0)
+    thickness: tuple[float, float] = opt((0.2, 0.5), _range, unit="m", lo=0.05, hi=5.0)
+
+    def check(self, fail):
+        if any(c != int(c) for c in self.count):
+            raise fail("count", f"expected whole numbers, got {list(self.count)}")
+
+
+@dataclass(frozen=True)
 class RenderSpec(_Table):
     """``[render]``: the engine and the image size."""
 
@@ -545,6 +567,7 @@ class Spec:
     motion: MotionSpec = MotionSpec()
     character: CharacterSpec = CharacterSpec()
     lighting: LightingSpec = LightingSpec()
+    occluders: OccludersSpec = OccludersSpec()
     render: RenderSpec = RenderSpec()
     outputs: OutputsSpec = OutputsSpec()
     dataset: DatasetSpec = DatasetSpec()
