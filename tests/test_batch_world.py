@@ -88,3 +88,42 @@ def test_a_cycles_frame_is_backed_by_its_hdri(tmp_path):
     assert plain[top].std(axis=(0, 1)).max() < 0.01  # a plain backdrop: one colour
     assert forest[top].std(axis=(0, 1)).max() > 0.02  # the HDRI: an image behind the body
     assert np.abs(forest[top].mean(axis=(0, 1)) - plain[top].mean(axis=(0, 1))).max() > 0.02
+
+
+def test_sun_colour_temperatures_are_drawn_apart_and_are_black_bodies():
+    """``sun_temperature``: 6500 K (the default) is a white sun and changes nothing; a range is
+    drawn per clip from a stream of its own; warm suns are red, cold ones blue."""
+    from kinetic_gan_addon.batch.core.plan import kelvin_to_rgb
+
+    white = build_plan(_spec({}), ["walk", "jump"], [0, 1])
+    warm = build_plan(_spec({"sun_temperature": [3000, 5000]}), ["walk", "jump"], [0, 1])
+    for a, b in zip(white, warm, strict=True):
+        assert a.lighting.sun_temperature == 6500 and a.lighting.sun_rgb == (1.0, 1.0, 1.0)
+        assert (a.psi, a.cameras, a.lighting.sun_strength, a.lighting.hdri) == (
+            b.psi, b.cameras, b.lighting.sun_strength, b.lighting.hdri)  # fmt: skip
+        assert 3000 <= b.lighting.sun_temperature <= 5000
+    assert len({b.lighting.sun_temperature for b in warm}) == len(warm)
+    reds = [kelvin_to_rgb(k) for k in (2000, 3000, 4500, 6500, 9000, 14000)]
+    assert [r[2] / r[0] for r in reds] == sorted(r[2] / r[0] for r in reds)  # bluer as it heats
+    assert kelvin_to_rgb(2700)[0] == 1.0 and kelvin_to_rgb(2700)[2] < 0.2  # tungsten: orange
+    with pytest.raises(SpecError, match="lighting.sun_temperature"):
+        _spec({"sun_temperature": 500})
+
+
+def test_the_sun_gets_its_colour_and_labels_record_it(tmp_path):
+    pytest.importorskip("bpy")
+    from kinetic_gan_addon.batch.blender.stage import Stage
+    from kinetic_gan_addon.batch.core import clipdata
+
+    spec = spec_from_dict({"motion": {"classes": ["walk"]},
+                           "lighting": {"sun_temperature": [2500, 3000]},
+                           "render": {"engine": "CYCLES"}}, tmp_path / "s.toml")  # fmt: skip
+    (item,) = build_plan(spec, ["walk"], [0])
+    stage = Stage(spec, "CYCLES")
+    stage.light(item.lighting)
+    assert tuple(stage.sun.data.color) == pytest.approx(item.lighting.sun_rgb, abs=1e-6)
+    lab = clipdata._lighting_label(item, "CYCLES")
+    assert lab["sun_temperature_k"] == item.lighting.sun_temperature
+    assert lab["sun_rgb"] == list(item.lighting.sun_rgb)
+    plain = build_plan(_spec({}), ["walk"], [0])[0]
+    assert "sun_rgb" not in clipdata._lighting_label(plain, "CYCLES")

@@ -357,6 +357,7 @@ class Stage:
         self.sun.rotation_mode = "QUATERNION"
         self.sun.rotation_quaternion = towards.to_track_quat("-Z", "Y")
         self.sun.data.energy = lighting.sun_strength
+        self.sun.data.color = lighting.sun_rgb
         if self.engine == compat_render.WORKBENCH:
             sc.display.shading.studiolight_rotate_z = math.atan2(math.sin(az), math.cos(az))
 

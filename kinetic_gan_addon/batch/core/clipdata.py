@@ -88,6 +88,9 @@ def _lighting_label(item: PlanItem, engine: str) -> dict:
     lit = item.lighting
     out = {"sun_strength": lit.sun_strength, "sun_azimuth": lit.sun_azimuth,
            "sun_elevation": lit.sun_elevation, "background_rgb": list(lit.background)}  # fmt: skip
+    if lit.sun_temperature != 6500.0:  # recorded only when the sun is not white
+        out["sun_temperature_k"] = lit.sun_temperature
+        out["sun_rgb"] = list(lit.sun_rgb)
     if lit.hdri_for(engine):  # what lit and backed the render
         out["hdri"] = {"name": lit.hdri, "strength": lit.hdri_strength,
                        "rotation_deg": lit.hdri_rotation}  # fmt: skip

@@ -42,6 +42,38 @@ class CameraPlan(CameraSpec):
                            self.orbit, self.dolly, self.shake, self.shake_hz, self.shake_phase)  # fmt: skip
 
 
+def _planck_rgb(kelvin: float) -> np.ndarray:
+    """Linear Rec.709 RGB of a black body at ``kelvin`` (Planck's law over 380-780 nm with the
+    CIE 1931 colour matching functions, in their multi-lobe Gaussian fit by Wyman, Sloan and
+    Shirley 2013), before normalising."""
+    lam = np.arange(380.0, 781.0, 5.0)
+
+    def g(x, mu, s1, s2):
+        return np.exp(-0.5 * ((x - mu) / np.where(x < mu, s1, s2)) ** 2)
+
+    xb = (
+        1.056 * g(lam, 599.8, 37.9, 31.0)
+        + 0.362 * g(lam, 442.0, 16.0, 26.7)
+        - 0.065 * g(lam, 501.1, 20.4, 26.2)
+    )
+    yb = 0.821 * g(lam, 568.8, 46.9, 40.5) + 0.286 * g(lam, 530.9, 16.3, 31.1)
+    zb = 1.217 * g(lam, 437.0, 11.8, 36.0) + 0.681 * g(lam, 459.0, 26.0, 13.8)
+    m = lam * 1e-9
+    planck = 1.0 / (m**5 * (np.exp(1.4388e-2 / (m * kelvin)) - 1.0))
+    xyz = np.array([(xb * planck).sum(), (yb * planck).sum(), (zb * planck).sum()])
+    to_rgb = np.array(
+        [[3.2406, -1.5372, -0.4986], [-0.9689, 1.8758, 0.0415], [0.0557, -0.2040, 1.0570]]
+    )
+    return np.clip(to_rgb @ xyz, 0.0, None)
+
+
+def kelvin_to_rgb(kelvin: float) -> tuple[float, float, float]:
+    """A light colour for a colour temperature: the black body's linear RGB relative to 6500 K's
+    (so 6500 K is white, 1, 1, 1), its largest channel scaled to 1."""
+    rgb = _planck_rgb(kelvin) / _planck_rgb(6500.0)
+    return tuple(round(float(c), 6) for c in rgb / rgb.max())
+
+
 @dataclass(frozen=True)
 class Lighting:
     sun_strength: float
@@ -51,6 +83,11 @@ class Lighting:
     hdri: str = ""  # world HDRI (spec.HDRI_NAMES) for EEVEE and Cycles; "" for none
     hdri_strength: float = 1.0
     hdri_rotation: float = 0.0  # degrees about +Z
+    sun_temperature: float = 6500.0  # kelvin: the sun's colour (sun_rgb)
+
+    @property
+    def sun_rgb(self) -> tuple[float, float, float]:
+        return kelvin_to_rgb(self.sun_temperature)
 
     def hdri_for(self, engine: str) -> str:
         """The HDRI that lights and backs this clip in ``engine`` ("" for the plain background:
@@ -114,7 +151,8 @@ class PlanItem:
         return asdict(self)
 
 
-SHAKE_STREAM, HDRI_STREAM, OCCLUDER_STREAM = 1, 2, 3  # extra words of a clip's seed for later draws
+# extra words of a clip's seed for the draws added later
+SHAKE_STREAM, HDRI_STREAM, OCCLUDER_STREAM, SUN_STREAM = 1, 2, 3, 4
 
 
 def _num(value: int) -> str:
@@ -226,6 +264,10 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
             hdri_strength=round(_uniform(hdri_rng, light.hdri_strength), 6),
             hdri_rotation=round(float(hdri_rng.uniform(0.0, 360.0)), 6),
         )
+    lo, hi = light.sun_temperature
+    if lo != hi or lo != 6500.0:
+        sun = lo if lo == hi else float(np.random.default_rng([*key, SUN_STREAM]).uniform(lo, hi))
+        lighting = dataclasses.replace(lighting, sun_temperature=round(sun, 3))
     occluders = _occluders(spec.occluders, cameras, np.random.default_rng([*key, OCCLUDER_STREAM]))
     return PlanItem(
         index=index,

@@ -424,6 +424,13 @@ class LightingSpec(_Table):
         (0.0, 360.0), _range, ": degrees; also turns Workbench's studio light"
     )
     sun_elevation: tuple[float, float] = opt((35.0, 70.0), _range, ": degrees above the horizon")
+    sun_temperature: tuple[float, float] = opt(
+        (6500.0, 6500.0),
+        _range,
+        ": the sun's colour in kelvin (6500: white; EEVEE and Cycles)",
+        lo=1500.0,
+        hi=15000.0,
+    )
     background_value: tuple[float, float] = opt(
         (0.15, 0.6), _range, ": the background's brightness (HSV value)", lo=0.0, hi=1.0
     )
