@@ -230,7 +230,11 @@ def test_occluders_stand_between_camera_and_person_and_hide_the_legs(tmp_path):
     (tmp_path / "spec.toml").write_text(OCCLUDED_SPEC, "utf-8")
     prepared = driver.prepare(tmp_path / "spec.toml")
     spec, item = prepared.spec, prepared.plan[0]
-    assert item.class_name == "walk" and len(item.occluders) == 2 and {o.toward_camera for o in item.occluders} == {1}
+    assert (
+        item.class_name == "walk"
+        and len(item.occluders) == 2
+        and {o.toward_camera for o in item.occluders} == {1}
+    )
     try:
         worker.render_clip(item, tmp_path / "out", spec)
         clip = worker.clip_dir(tmp_path / "out", item)
