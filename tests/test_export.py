@@ -89,3 +89,36 @@ def test_bundled_default_model_loads_without_torch():
     extent = j[..., 2].max(axis=(1, 2)) - j[..., 2].min(axis=(1, 2))  # vertical extent, metres
     assert 1.2 < np.median(extent) < 2.5  # human-sized figures
     assert np.mean((extent > 0.5) & (extent < 3.0)) >= 0.75
+
+
+def test_extra_smoothing_widens_the_trained_low_pass_in_both_backends(tmp_path):
+    """``--extra-smooth N``: the exported file's output filter is the run's taps convolved with
+    an N-tap binomial; numpy and torch agree, and the motion's acceleration falls."""
+    pytest.importorskip("torch")
+    from train_support import opts
+
+    from model_runtime import load_generator
+    from model_runtime.train import Trainer
+    from model_runtime.train.export import main, widened_taps
+
+    taps = (0.25, 0.5, 0.25)
+    tr = Trainer(opts(tmp_path, output="bones", smooth_taps=taps), log=lambda *_: None)
+    tr.run(steps=2, progress=False)
+    src = str(Path(tr.opts.out) / "last.pt")
+    assert main([src, str(tmp_path / "a.safetensors")]) == 0
+    assert main([src, str(tmp_path / "b.safetensors"), "--extra-smooth", "5"]) == 0
+    a, b = (load_generator(tmp_path / f"{n}.safetensors", backend="numpy") for n in "ab")
+    want = np.convolve(taps, [1 / 16, 4 / 16, 6 / 16, 4 / 16, 1 / 16])
+    assert np.allclose(b.config.smooth_taps, want) and len(b.config.smooth_taps) == 7
+    assert widened_taps((), 3) == (0.25, 0.5, 0.25)
+    with pytest.raises(ValueError, match="odd"):
+        widened_taps(taps, 4)
+    seeds = list(range(8))
+    ja, jb = (g.to_joints(g.generate([0, 1] * 4, seeds=seeds), plant=False) for g in (a, b))
+    accel = [np.abs(np.diff(j, 2, axis=1)).mean() for j in (ja, jb)]
+    assert accel[1] < accel[0]
+    bt = load_generator(tmp_path / "b.safetensors", backend="torch")
+    assert (
+        np.abs(bt.generate([0, 1] * 4, seeds=seeds) - b.generate([0, 1] * 4, seeds=seeds)).max()
+        < 1e-5
+    )

@@ -21,6 +21,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from ..checkpoint import save_checkpoint
@@ -53,15 +54,33 @@ def export_generator(
     raw: bool = False,
     w_mean_seed: int = 0,
     plant_feet: bool = True,
+    extra_smooth: int = 1,
 ) -> Path:
     """Write the run's generator to ``dst``. A bone-output model's file asks ``to_joints`` to
-    plant the feet (``plant_feet``), so every consumer gets the same cleaned motion."""
+    plant the feet (``plant_feet``), so every consumer gets the same cleaned motion.
+
+    :param extra_smooth: an odd tap count: the output's fixed low-pass becomes the run's taps
+        convolved with a binomial of that many taps (1: as trained), a wider filter in the same
+        last layer of both backends."""
     g, cfg, step = generator_from_run(src, raw=raw)
     if cfg.output == "bones":
         cfg = dataclasses.replace(cfg, plant_feet=plant_feet)
+    if extra_smooth != 1:
+        cfg = dataclasses.replace(cfg, smooth_taps=widened_taps(cfg.smooth_taps, extra_smooth))
     with torch.no_grad():
         w_mean = g.compute_class_w_mean(1000, seed=w_mean_seed).cpu().numpy()
     return save_checkpoint(dst, g.params_numpy(), cfg, w_mean)
+
+
+def widened_taps(taps, n: int) -> tuple[float, ...]:
+    """``taps`` (empty: none) convolved with the ``n``-tap binomial filter (``n`` odd)."""
+    if n < 1 or n % 2 == 0:
+        raise ValueError(f"extra smoothing: expected an odd number of taps >= 1, got {n}")
+    binomial = np.array([1.0])
+    for _ in range(n - 1):
+        binomial = np.convolve(binomial, [0.5, 0.5])
+    out = np.convolve(np.asarray(taps, np.float64), binomial) if len(taps) else binomial
+    return tuple(float(t) for t in out / out.sum())
 
 
 def write_carry_forward(src: str | Path, dst: str | Path) -> Path:
@@ -86,8 +105,11 @@ def main(argv=None) -> int:
     p.add_argument("--carry-forward", default="", help="also write the G/D weights file here")
     p.add_argument("--plant-feet", action=argparse.BooleanOptionalAction, default=True,
                    help="bone-output models: to_joints keeps ground-contact feet still")  # fmt: skip
+    p.add_argument("--extra-smooth", type=int, default=1,
+                   help="widen the output low-pass by a binomial of this many taps (odd; 1: none)")  # fmt: skip
     args = p.parse_args(argv)
-    out = export_generator(args.src, args.dst, raw=args.raw, plant_feet=args.plant_feet)
+    out = export_generator(args.src, args.dst, raw=args.raw, plant_feet=args.plant_feet,
+                           extra_smooth=args.extra_smooth)  # fmt: skip
     print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
     if args.carry_forward:
         cf = write_carry_forward(args.src, args.carry_forward)
