@@ -9,7 +9,7 @@ B53 := .venv/b53
 PYTEST_ARGS ?= -q
 DEMO_SPEC ?= examples/demo.toml
 
-.PHONY: all venv test lint test-b45 test-b53 demo extension bench bench-memory pose-check clean
+.PHONY: all venv test lint test-b45 test-b53 demo extension bench bench-memory pose-check realism clean
 
 all: test
 
@@ -80,6 +80,17 @@ $(MP)/.stamp:
 pose-check: $(MP)/.stamp $(B53)/.stamp
 	$(B53)/bin/python -m kinetic_gan_addon.batch render $(POSE_SPEC) --out $(POSE_OUT)
 	$(MP)/bin/python -m tools.pose_check $(POSE_OUT) --json $(POSE_OUT)/pose_check.json
+
+# The same plan rendered with the bundled model's motion and with real test windows of DATA
+# (make one with `python -m model_runtime.data prepare`, docs/DATA.md), then MediaPipe on both:
+# the body alone (real) against what users get (model). Not part of `make test`.
+REALISM_DATA ?= data/cmu32.npz
+REALISM_OUT ?= out/realism
+realism: $(MP)/.stamp $(B53)/.stamp
+	rm -rf $(REALISM_OUT)
+	$(B53)/bin/python -m tools.realism --spec $(POSE_SPEC) --data $(REALISM_DATA) --out $(REALISM_OUT)
+	$(MP)/bin/python -m tools.pose_check $(REALISM_OUT)/model --json $(REALISM_OUT)/model.json
+	$(MP)/bin/python -m tools.pose_check $(REALISM_OUT)/real --json $(REALISM_OUT)/real.json
 
 clean:
 	rm -rf build dist out .pytest_cache

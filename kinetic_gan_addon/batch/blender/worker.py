@@ -13,6 +13,8 @@ import re
 import shutil
 from pathlib import Path
 
+import numpy as np
+
 from ...compat import render as compat_render
 from ..core import channels, clipdata, files, manifest, memory, motion, png
 from ..core.plan import PlanItem
@@ -61,13 +63,15 @@ def clip_dir(out_dir: Path, item: PlanItem) -> Path:
 
 
 def render_clip(
-    item: PlanItem, out_dir: Path, spec: Spec, preview: bool = False, engine=None
+    item: PlanItem, out_dir: Path, spec: Spec, preview: bool = False, engine=None, joints=None
 ) -> list[dict]:
     """Render one clip and put its files in place.
 
     :param item: the plan item.
     :param out_dir: the data set folder.
     :param preview: also write ``preview.png`` (frame 1, first camera) for the contact sheet.
+    :param joints: ``(item.frames, 25, 3)`` world metres to render instead of the generator's
+        motion (real motion capture, for comparisons such as ``tools/realism.py``).
     :returns: manifest file entries (``path`` relative to ``out_dir``, ``bytes``, ``sha256``).
     """
     worker = worker_for(spec, engine)
@@ -79,11 +83,17 @@ def render_clip(
         shutil.rmtree(stage_dir)
     stage_dir.mkdir()
     try:
-        drawn = motion.plausible_clip_joints(
-            worker.generator, worker.info, item.class_id, item.seed, item.psi, item.frames,
-            item.fps, redraw=spec.motion.implausible == "redraw", segments=item.segments,
-        )  # fmt: skip
-        joints = drawn.joints
+        drawn = None
+        if joints is None:
+            drawn = motion.plausible_clip_joints(
+                worker.generator, worker.info, item.class_id, item.seed, item.psi, item.frames,
+                item.fps, redraw=spec.motion.implausible == "redraw", segments=item.segments,
+            )  # fmt: skip
+            joints = drawn.joints
+        elif np.shape(joints) != (item.frames, 25, 3):
+            raise ValueError(
+                f"joints: expected shape {(item.frames, 25, 3)}, got {np.shape(joints)}"
+            )
         views = clipdata.clip_cameras(item, joints, spec.render.resolution)
         rig_joints = worker.stage.pose(item.name, joints, item.fps)
         worker.stage.light(item.lighting)
