@@ -127,3 +127,53 @@ def test_the_sun_gets_its_colour_and_labels_record_it(tmp_path):
     assert lab["sun_rgb"] == list(item.lighting.sun_rgb)
     plain = build_plan(_spec({}), ["walk"], [0])[0]
     assert "sun_rgb" not in clipdata._lighting_label(plain, "CYCLES")
+
+
+def test_floor_patterns_are_drawn_apart_and_coloured_per_tile():
+    from kinetic_gan_addon.batch.core.plan import FLOOR_CELL, Floor
+
+    plain = build_plan(_spec({}), ["walk", "jump"], [0, 1])
+    drawn = build_plan(_spec({"floor_pattern": "random", "floor_tile": [0.4, 1.2]}),
+                       ["walk", "jump"], [0, 1])  # fmt: skip
+    for a, b in zip(plain, drawn, strict=True):
+        assert a.floor == Floor()
+        assert (a.psi, a.cameras, a.lighting) == (b.psi, b.cameras, b.lighting)
+        assert 0.4 <= b.floor.tile <= 1.2 and b.floor.pattern in ("plain", "checker", "tiles")
+    assert len({b.floor.pattern for b in drawn}) > 1
+    # a checker alternates tile by tile, tiles of whole cells
+    f = Floor("checker", 0.6, ((0.1, 0.1, 0.1), (0.9, 0.9, 0.9)))
+    centres = (np.arange(12)[:, None] + 0.5) * FLOOR_CELL * np.array([[1.0, 0.0]])
+    rgb = f.cell_colours(centres)[:, 0]
+    assert rgb.tolist() == [0.1] * 3 + [0.9] * 3 + [0.1] * 3 + [0.9] * 3
+    t = Floor("tiles", 0.4, ((0.5, 0.5, 0.5),), 0.3, seed=7).cell_colours(centres)[:, 0]
+    assert np.all(t[0::2] == t[1::2]) and len(set(t[0::2].tolist())) > 1
+    assert np.all(np.abs(t - 0.5) <= 0.15 + 1e-9)
+    with pytest.raises(SpecError, match="floor_pattern"):
+        _spec({"floor_pattern": "marble"})
+
+
+def test_a_patterned_floor_is_rendered_with_its_tiles(tmp_path):
+    bpy = pytest.importorskip("bpy")
+    from kinetic_gan_addon.batch.blender.stage import BODY_COLORS, Stage
+
+    spec = spec_from_dict({"motion": {"classes": ["walk"]},
+                           "lighting": {"floor_pattern": "checker", "floor_tile": 0.6}},
+                          tmp_path / "s.toml")  # fmt: skip
+    (item,) = build_plan(spec, ["walk"], [0])
+    stage = Stage(spec, "BLENDER_WORKBENCH")
+    stage.pattern_floor(item.floor)
+    mesh = stage.floor.data
+    colours = np.empty(len(mesh.loops) * 4, np.float32)
+    mesh.color_attributes[BODY_COLORS].data.foreach_get("color", colours)
+    per_face = colours.reshape(-1, 4, 4)
+    assert np.all(per_face == per_face[:, :1])  # one colour a cell
+    assert len(np.unique(per_face[:, 0, 0])) == 2  # a checker of two colours
+    # and the render shows them: the floor below the horizon is not one colour
+    from kinetic_gan_addon.batch.core.cameras import look_at
+
+    stage.light(item.lighting)
+    stage.aim(0, look_at([0, 0, 1], 0, 30, 4), 35.0)
+    img = stage.render_still(0, tmp_path / "floor.png").astype(np.float64)
+    floor_rows = img[-20:].reshape(-1, 3).mean(1)
+    assert np.percentile(floor_rows, 90) - np.percentile(floor_rows, 10) > 15  # two tile shades
+    assert bpy.data.objects["KGAN_Floor"] == stage.floor

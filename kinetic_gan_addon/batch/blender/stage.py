@@ -26,11 +26,13 @@ from ..core import appearance as dressing
 from ..core import body as bodies
 from ..core import pose as posing
 from ..core.cameras import blender_matrix_world
+from ..core.plan import FLOOR_CELL
 from ..core.spec import Spec, SpecError
 from . import world as worlds
 
 MANNEQUIN_RGBA = (0.8, 0.55, 0.35, 1.0)
 FLOOR_RGBA = (0.55, 0.55, 0.55, 1.0)
+FLOOR_GRID = 120  # cells a side of a patterned floor (24 m of FLOOR_CELL = 0.2 m cells)
 ACTION_PREFIX = "KGAN_batch_"
 BODY_COLORS = "KGAN_Colors"  # the colour attribute of the body (and the floor, for Workbench)
 
@@ -133,11 +135,25 @@ class Stage:
 
     def _add_floor(self):
         mesh = bpy.data.meshes.new("KGAN_Floor")
-        s = 20.0
-        mesh.from_pydata([(-s, -s, 0), (s, -s, 0), (s, s, 0), (-s, s, 0)], [], [(0, 1, 2, 3)])
-        mesh.materials.append(compat_render.flat_material("KGAN_Floor", FLOOR_RGBA))
-        colours = mesh.color_attributes.new(BODY_COLORS, "FLOAT_COLOR", "POINT")
-        colours.data.foreach_set("color", np.tile(FLOOR_RGBA, 4).astype(np.float32))
+        if self.spec.lighting.floor_pattern == "plain":
+            s = 20.0
+            mesh.from_pydata([(-s, -s, 0), (s, -s, 0), (s, s, 0), (-s, s, 0)], [], [(0, 1, 2, 3)])
+            mesh.materials.append(compat_render.flat_material("KGAN_Floor", FLOOR_RGBA))
+            colours = mesh.color_attributes.new(BODY_COLORS, "FLOAT_COLOR", "POINT")
+            colours.data.foreach_set("color", np.tile(FLOOR_RGBA, 4).astype(np.float32))
+        else:  # a grid of FLOOR_CELL cells, coloured per clip (pattern_floor)
+            n, c = FLOOR_GRID, FLOOR_CELL
+            ticks = (np.arange(n + 1) - n / 2) * c
+            xs, ys = np.meshgrid(ticks, ticks, indexing="ij")
+            verts = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], 1)
+            i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+            a = (i * (n + 1) + j).ravel()
+            faces = np.stack([a, a + n + 1, a + n + 2, a + 1], 1)
+            mesh.from_pydata(verts.tolist(), [], faces.tolist())
+            mesh.materials.append(body_material("KGAN_Floor"))
+            colours = mesh.color_attributes.new(BODY_COLORS, "FLOAT_COLOR", "CORNER")
+            centres = np.stack([(i.ravel() + 0.5 - n / 2) * c, (j.ravel() + 0.5 - n / 2) * c], 1)
+            self._floor_cells = centres
         mesh.color_attributes.active_color = colours
         obj = bpy.data.objects.new("KGAN_Floor", mesh)
         obj.color = FLOOR_RGBA
@@ -344,6 +360,16 @@ class Stage:
             obj.color = rgba
             colours = obj.data.color_attributes[BODY_COLORS]
             colours.data.foreach_set("color", np.tile(rgba, 8).astype(np.float32))
+
+    def pattern_floor(self, floor) -> None:
+        """Colour the grid floor's cells with the clip's :class:`..core.plan.Floor`."""
+        if self.floor is None or self.spec.lighting.floor_pattern == "plain":
+            return
+        rgb = floor.cell_colours(self._floor_cells)
+        rgba = np.concatenate([rgb, np.ones((len(rgb), 1))], 1)
+        corners = np.repeat(rgba, 4, axis=0).astype(np.float32)  # four corners per cell, in order
+        self.floor.data.color_attributes[BODY_COLORS].data.foreach_set("color", corners.ravel())
+        self.floor.data.update()
 
     def light(self, lighting) -> None:
         sc = self.scene

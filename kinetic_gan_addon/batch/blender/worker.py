@@ -97,6 +97,7 @@ def render_clip(
         views = clipdata.clip_cameras(item, joints, spec.render.resolution)
         rig_joints = worker.stage.pose(item.name, joints, item.fps)
         worker.stage.light(item.lighting)
+        worker.stage.pattern_floor(item.floor)
         if item.occluders or worker.stage.boxes:
             worker.stage.place_occluders(item.occluders, clipdata.mean_root(joints))
         out = spec.outputs

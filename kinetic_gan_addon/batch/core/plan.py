@@ -95,6 +95,38 @@ class Lighting:
         return "" if engine == ENGINES[0] else self.hdri  # ENGINES[0]: BLENDER_WORKBENCH
 
 
+FLOOR_PATTERNS = ("checker", "tiles")
+FLOOR_CELL = 0.2  # metres: the floor grid's cell; tiles are whole numbers of cells
+FLOOR_GREY = (0.55, 0.55, 0.55)
+
+
+@dataclass(frozen=True)
+class Floor:
+    """The clip's floor: ``pattern`` "plain" (grey), "checker" (``colours[0]`` and
+    ``colours[1]``) or "tiles" (each tile ``colours[0]`` with its value jittered by up to
+    ``jitter``), tiles of ``tile`` metres; ``seed`` orders the tiles' jitter."""
+
+    pattern: str = "plain"
+    tile: float = 1.0
+    colours: tuple[tuple[float, float, float], ...] = (FLOOR_GREY,)
+    jitter: float = 0.0
+    seed: int = 0
+
+    def cell_colours(self, centres: np.ndarray) -> np.ndarray:
+        """``(N, 3)`` linear RGB of the floor cells whose centres are ``centres (N, 2)``."""
+        n = int(round(self.tile / FLOOR_CELL))
+        idx = np.floor(centres / (n * FLOOR_CELL)).astype(np.int64)
+        if self.pattern == "checker":
+            pick = (idx[:, 0] + idx[:, 1]) % 2
+            return np.asarray(self.colours, np.float64)[pick]
+        base = np.asarray(self.colours[0], np.float64)
+        if self.pattern == "tiles":
+            tiles = (idx[:, 0] * 7919 + idx[:, 1] * 104729 + self.seed) % 2**31
+            u = (tiles * 48271 % 2147483647) / 2147483647.0  # one draw per tile, any grid size
+            return np.clip(base[None] * (1.0 + self.jitter * (2.0 * u[:, None] - 1.0)), 0.0, 1.0)
+        return np.repeat(base[None], len(centres), 0)
+
+
 @dataclass(frozen=True)
 class Occluder:
     """A box on the floor, placed relative to the clip's mean SpineBase position: ``azimuth``
@@ -135,6 +167,7 @@ class PlanItem:
     # for a clip of one action
     segments: tuple[tuple[int, int], ...] = ()
     occluders: tuple[Occluder, ...] = ()  # [occluders]: none unless the spec asks
+    floor: Floor = Floor()  # [lighting] floor_pattern: plain grey unless the spec asks
 
     def frame_classes(self) -> np.ndarray:
         """``(frames,)`` int64: the class id of every frame."""
@@ -152,7 +185,7 @@ class PlanItem:
 
 
 # extra words of a clip's seed for the draws added later
-SHAKE_STREAM, HDRI_STREAM, OCCLUDER_STREAM, SUN_STREAM = 1, 2, 3, 4
+SHAKE_STREAM, HDRI_STREAM, OCCLUDER_STREAM, SUN_STREAM, FLOOR_STREAM = 1, 2, 3, 4, 5
 
 
 def _num(value: int) -> str:
@@ -268,6 +301,9 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
     if lo != hi or lo != 6500.0:
         sun = lo if lo == hi else float(np.random.default_rng([*key, SUN_STREAM]).uniform(lo, hi))
         lighting = dataclasses.replace(lighting, sun_temperature=round(sun, 3))
+    floor = Floor()
+    if light.floor_pattern != "plain":
+        floor = _floor(light, np.random.default_rng([*key, FLOOR_STREAM]))
     occluders = _occluders(spec.occluders, cameras, np.random.default_rng([*key, OCCLUDER_STREAM]))
     return PlanItem(
         index=index,
@@ -284,7 +320,27 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
         lighting=lighting,
         segments=segments,
         occluders=occluders,
+        floor=floor,
     )
+
+
+def _floor(light, rng) -> Floor:
+    """``[lighting] floor_pattern``: the pattern, tile size and colours of one clip's floor."""
+    pattern = light.floor_pattern
+    if pattern == "random":
+        pattern = ("plain", *FLOOR_PATTERNS)[int(rng.integers(3))]
+    tile = round(max(1, round(_uniform(rng, light.floor_tile) / FLOOR_CELL)) * FLOOR_CELL, 6)
+
+    def colour(value_lo, value_hi):
+        return _hsv_to_rgb(float(rng.uniform()), float(rng.uniform(0.0, 0.5)),
+                           float(rng.uniform(value_lo, value_hi)))  # fmt: skip
+
+    if pattern == "plain":
+        return Floor("plain", tile, (colour(0.25, 0.75),), 0.0, 0)
+    if pattern == "checker":
+        return Floor("checker", tile, (colour(0.15, 0.45), colour(0.55, 0.9)), 0.0, 0)
+    return Floor("tiles", tile, (colour(0.3, 0.8),), round(float(rng.uniform(0.1, 0.35)), 6),
+                 int(rng.integers(2**31)))  # fmt: skip
 
 
 def _occluders(occ, cameras, rng) -> tuple[Occluder, ...]:

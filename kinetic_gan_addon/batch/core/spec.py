@@ -438,6 +438,19 @@ class LightingSpec(_Table):
         (0.0, 0.3), _range, ": its saturation (the hue is drawn uniformly)", lo=0.0, hi=1.0
     )
     floor: bool = opt(True, _bool)
+    floor_pattern: str = opt(
+        "plain", _str,
+        choices={"plain": "grey", "checker": "two colours drawn per clip",
+                 "tiles": "a colour per tile around one drawn per clip",
+                 "random": "one of the three per clip"},
+    )  # fmt: skip
+    floor_tile: tuple[float, float] = opt(
+        (0.4, 1.0),
+        _range,
+        ": metres, a tile's side for the patterns (rounded to 0.2 m)",
+        lo=0.2,
+        hi=4.0,
+    )
     # EEVEE and Cycles: a world HDRI of Blender's own per clip; Workbench keeps the plain
     # background
     hdri: str | tuple[str, ...] = opt(
