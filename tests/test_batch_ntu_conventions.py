@@ -20,7 +20,8 @@ REPO = Path(__file__).resolve().parents[1]
 ntu = submodule("model_runtime.data.ntu_skeleton")
 classes = submodule("model_runtime.classes")
 BUNDLED = [
-    "basketball_dribble", "climb", "dance", "drink", "jump", "kick", "sit_stand", "walk"
+    "basketball_dribble", "climb", "dance", "drink", "jump", "jump_reach", "kick", "martial_arts",
+    "punch_box", "run", "sit_stand", "swordplay", "walk",
 ]  # fmt: skip
 SHOULDER_LEFT, SHOULDER_RIGHT = 4, 8
 
@@ -181,7 +182,8 @@ def test_action_codes_never_name_another_ntu_action(tmp_path):
     assert codes["kick"].endswith("A024") and codes["basketball_dribble"].endswith("A064")
     # NTU-60's A005 (drop) and A008 (sitting down) are no class of this model
     assert not any(c.endswith(("A005", "A008")) for c in codes.values())
-    assert codes["walk"].endswith("A128") and codes["sit_stand"].endswith("A127")
+    for name in ("walk", "sit_stand", "run", "punch_box"):  # none of NTU's: 121 + class index
+        assert codes[name].endswith(f"A{121 + BUNDLED.index(name):03d}")
 
 
 def test_ntu_class_names_keep_their_ntu_codes(tmp_path):
@@ -192,7 +194,7 @@ def test_ntu_class_names_keep_their_ntu_codes(tmp_path):
 
 def test_action_ids_from_the_spec(tmp_path):
     items = _plan_names(tmp_path, BUNDLED, '\n[dataset]\naction_ids = "class"\n')
-    assert [it.action_id for it in items] == list(range(1, 9))
+    assert [it.action_id for it in items] == list(range(1, len(BUNDLED) + 1))
     items = _plan_names(tmp_path, BUNDLED, "\n[dataset]\naction_ids = { walk = 300 }\n")
     ids = {it.class_name: it.action_id for it in items}
     assert ids["walk"] == 300 and ids["jump"] == 27 and ids["climb"] == 122
