@@ -3,6 +3,7 @@ frame rates, byte-order marks, absurdly deep BVH hierarchies."""
 
 from __future__ import annotations
 
+import gc
 import lzma
 import time
 
@@ -194,19 +195,28 @@ def test_a_chain_within_the_limit_parses():
 
 
 def _parse_time(text: str) -> float:
+    """Best of three, in CPU time of this process (time another process or the hypervisor takes
+    from it does not count) with the garbage collector held off (its passes grow with the
+    number of live objects, not with the parser's work)."""
     best = float("inf")
     for _ in range(3):
-        t = time.perf_counter()
-        parse_bvh(text)
-        best = min(best, time.perf_counter() - t)
+        gc.collect()
+        gc.disable()
+        try:
+            t = time.process_time()
+            parse_bvh(text)
+            best = min(best, time.process_time() - t)
+        finally:
+            gc.enable()
     return best
 
 
 def test_parse_time_is_linear_in_the_joints():
-    small, large = _wide(5_000), _wide(20_000)
+    small, large = _wide(2_500), _wide(20_000)
     assert len(parse_bvh(large).names) == 40_001
     t1, t2 = _parse_time(small), _parse_time(large)
-    assert t2 < 8 * t1 + 0.05, (t1, t2)  # 4x the joints; quadratic parsing took 16x
+    # 8x the joints: linear parsing takes about 8x as long, quadratic parsing took 64x
+    assert t2 < 24 * t1 + 0.05, (t1, t2)
 
 
 def test_prepare_refuses_a_deep_file_naming_it(tmp_path, capsys):
