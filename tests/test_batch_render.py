@@ -428,3 +428,13 @@ def test_bench_command(setup):
     assert result["clips"] == 1 and result["frames"] == 16
     assert result["bare_engine_s"] > 0 and result["pipeline_s"] > result["engine_inside_pipeline_s"]
     assert "clips/hour" in proc.stdout
+
+
+def test_bench_renders_the_spec_with_another_engine(setup):
+    proc = _batch(setup["env"], "bench", "--spec", setup["spec"], "--clips", "1",
+                  "--render-engine", "CYCLES", "--samples", "2")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result["engine"] == "CYCLES" and result["samples"] == 2 and result["frames"] == 16
+    bad = _batch(setup["env"], "bench", "--spec", setup["spec"], "--render-engine", "EEVEE")
+    assert bad.returncode != 0 and "--render-engine" in bad.stderr and "CYCLES" in bad.stderr

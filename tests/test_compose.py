@@ -93,3 +93,61 @@ def test_bad_requests_are_refused(bones_model):
         compose(bones_model, [("a", 40)], overlap=20)
     with pytest.raises(ValueError, match="not a class"):
         compose(bones_model, [("run", 40)])
+
+
+def _stepping_body(t: int = 24, fps: float = 30.0):
+    """``(T, 25, 3)``: a rigid standing pose gliding +Y at 0.6 m/s with the left foot on the
+    floor (ankle 2 cm up) and the right foot lifted 0.3 m: the left foot is in contact."""
+    g = np.zeros((25, 3))
+    names = get_skeleton("ntu25").joint_names
+    for v, p in enumerate(PARENTS):
+        if p >= 0:
+            down = "Hip" in names[v] or "Knee" in names[v] or "Ankle" in names[v]
+            side = -0.09 if "Left" in names[v] else 0.09
+            step = (side, 0.0, -0.25) if down else (0.0, 0.0, 0.12)
+            if "Foot" in names[v]:
+                step = (0.0, 0.1, -0.02)
+            g[v] = g[p] + np.asarray(step)
+    g[..., 2] -= g[names.index("AnkleLeft"), 2] - 0.02
+    j = np.repeat(g[None], t, axis=0)
+    right = [names.index(n) for n in ("KneeRight", "AnkleRight", "FootRight")]
+    j[:, right, 2] += 0.3
+    j[..., 1] += np.arange(t)[:, None] * 0.6 / fps
+    return j, names
+
+
+def test_a_window_is_put_down_on_the_foot_the_chain_stands_on():
+    from model_runtime.compose import _Chain
+
+    tail, names = _stepping_body()
+    chain = _Chain("ntu25", 8, 30.0)
+    chain.joints = tail
+    # the same step further on, with its body 10 cm ahead of the foot: aligned by the root
+    # alone the standing foot would jump 10 cm at the seam
+    head = tail[-8:].copy()
+    legs = [names.index(n) for n in ("KneeLeft", "AnkleLeft", "FootLeft")]
+    body = [v for v in range(25) if v not in legs]
+    head[:, body, 1] += 0.1
+    head[..., 0] += 2.0  # and somewhere else entirely
+    aligned = chain.align(head[None])[0]
+    ankle = names.index("AnkleLeft")
+    assert np.abs(aligned[:, ankle] - tail[-8:, ankle]).max() < 1e-9
+    # nothing to stand on in common: the roots are matched
+    flying = head.copy()
+    flying[..., 2] += 0.5
+    aligned = chain.align(flying[None])[0]
+    assert np.abs(aligned[:, 0, :2] - tail[-8:, 0, :2]).max() < 1e-9
+
+
+def test_chained_walks_slide_their_feet_little_more_than_single_windows(bundled):
+    from model_runtime.train.metrics.kinematics import foot_skating
+
+    fps = bundled.config.fps
+    walk = bundled.label_indices("walk")[0]
+    feet = [get_skeleton("ntu25").joint_names.index(n) for n in ("FootLeft", "FootRight")]
+    windows = bundled.to_joints(bundled.generate(np.full(32, walk), seeds=range(32)))
+    alone = foot_skating(windows, feet, fps)["foot_skate"]
+    walks = np.stack([compose(bundled, [("walk", int(10 * fps))], seed=s).joints for s in range(8)])
+    chained = foot_skating(walks, feet, fps)["foot_skate"]
+    # 36 seams in all (measured 1.18x; seams aligned on the root alone: 1.43x)
+    assert chained < 1.3 * alone

@@ -119,8 +119,8 @@ for _v, _l in ((12, 0.08), (16, 0.08), (13, 0.42), (17, 0.42), (14, 0.40), (18, 
     WALKER_LENGTHS[_v] = _l
 
 
-def _skating_walker(t: int = 40, fps: float = 30.0, bent: bool = True):
-    """A rigid body gliding +Y at 0.5 m/s; the left foot on the floor for frames 0-19, the
+def _skating_walker(t: int = 40, fps: float = 30.0, bent: bool = True, speed: float = 0.5):
+    """A rigid body gliding +Y at ``speed`` m/s; the left foot on the floor for frames 0-19, the
     right foot for frames 20-39 (the other foot lifted 0.3 m): every contact skates. With
     ``bent`` the knees are bent (the legs can reach 27 cm to either side of the hip at the
     ankle's height), else the legs are straight and cannot reach anything off the vertical."""
@@ -148,7 +148,7 @@ def _skating_walker(t: int = 40, fps: float = 30.0, bent: bool = True):
     lift[:20, right[1:]] = 0.3
     lift[20:, left[1:]] = 0.3
     joints[0, :, :, 2] += lift
-    joints[0, :, :, 1] += np.arange(t)[:, None] * 0.5 / fps
+    joints[0, :, :, 1] += np.arange(t)[:, None] * speed / fps
     return joints.astype(np.float32), left, right, fps
 
 
@@ -314,11 +314,31 @@ def test_planting_eases_in_and_out_with_the_contact_weight():
     wh = mh.contact_weights(high, fps, NAMES)[0, 1:20, 0]
     assert np.all((wh > 0.2) & (wh < 0.8)) and np.ptp(wh) < 1e-6
     ankle = left[2]
-    out = mh.plant_feet(high, fps, NAMES)
     anchor = high[0, :20, ankle, :2].mean(axis=0)
-    gap = np.linalg.norm(out[0, :20, ankle, :2] - anchor, axis=-1)
     raw = np.linalg.norm(high[0, :20, ankle, :2] - anchor, axis=-1)
-    assert np.allclose(gap, raw * (1 - wh[0]), atol=1e-5)  # moved by the weight's share
+    for passes in (1, 2):  # each pass moves it by the weight's share (the height keeps it)
+        out = mh.plant_feet(high, fps, NAMES, passes=passes)
+        gap = np.linalg.norm(out[0, :20, ankle, :2] - anchor, axis=-1)
+        assert np.allclose(gap, raw * (1 - wh[0]) ** passes, atol=1e-5)
+
+
+def test_a_second_pass_holds_a_foot_the_first_only_slowed():
+    # 1.1 m/s is between full contact (0.7) and none (1.5): the first pass halves the slide,
+    # which brings it under 0.7 m/s, so the second holds the foot still
+    joints, left, _, fps = _skating_walker(t=12, speed=1.1)
+    ankle = left[2]
+    w = mh.contact_weights(joints, fps, NAMES)[0, 1:, 0]
+    assert np.allclose(w, 0.5, atol=1e-3)
+    slides = []
+    for passes in (0, 1, 2):
+        out = mh.plant_feet(joints, fps, NAMES, passes=passes)
+        slides.append(np.linalg.norm(np.diff(out[0, :, ankle, :2], axis=0), axis=-1).max())
+    assert slides[0] == pytest.approx(1.1 / fps, rel=1e-4)
+    assert slides[1] == pytest.approx(slides[0] / 2, rel=0.05)
+    assert slides[2] < 1e-5
+    assert mh.PLANT_PASSES == 2
+    default = mh.plant_feet(joints, fps, NAMES)
+    assert np.array_equal(default, mh.plant_feet(joints, fps, NAMES, passes=2))
 
 
 def test_the_lift_out_of_the_floor_is_spread_and_never_short():

@@ -29,6 +29,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--model", default="default", help="model for the built-in spec (default: bundled)"
     )
+    b.add_argument("--render-engine", help="render with this engine instead of the spec's")
+    b.add_argument("--samples", type=int, help="render samples instead of the spec's")
     m = sub.add_parser("memory-bench", help="resident memory per clip over many small clips")
     m.add_argument("--spec", help="spec to run (default: 16 frames at 64x48, one camera)")
     m.add_argument("--clips", type=int, default=500, help="clips to render (default 500)")

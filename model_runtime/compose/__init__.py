@@ -8,18 +8,23 @@
 The motion is a chain of the generator's native windows (``T = g.config.t_size`` frames) that
 overlap by ``overlap`` frames:
 
-1. the first window is exactly ``generate(seed)``; every later window is the best of
-   ``candidates`` draws of its class (seeds derived from ``seed`` and the window's index), the one
-   whose first ``overlap`` frames, after alignment, are closest to the chain's last ``overlap``
-   frames (root-relative joints and root velocity);
-2. the chosen window is turned about Z and moved on the floor plane so that its heading (the
-   hip line) and root over the overlap match the chain's;
+1. the first window is exactly ``to_joints(generate(seed))`` (feet planted where the model
+   plants them); every later window is the best of ``candidates`` draws of its class (seeds
+   derived from ``seed`` and the window's index), the one whose first ``overlap`` frames, after
+   alignment, are closest to the chain's last ``overlap`` frames (root-relative joints and root
+   velocity);
+2. the chosen window is turned about Z so that its heading (the hip line) over the overlap
+   matches the chain's, and moved on the floor plane so that a foot that stands on the floor in
+   both is where the chain's is (the contact-weighted mean ankle offset; the roots' mean offset
+   when no foot stands in both), so the cross-fade holds a standing foot instead of sliding it
+   (chained 10 s walks slid their feet 1.43x as fast as single windows with root alignment,
+   1.18x with this);
 3. over the overlap the two are cross-faded in a space that keeps bone lengths: root positions
    and bone lengths are blended linearly, bone directions by normalised linear interpolation,
    and the joints rebuilt by forward kinematics, so a bone-output model's bones keep their exact
    length through every seam;
-4. for a model that plants its feet (``plant_feet``), the feet are planted once over the whole
-   chain, so seams get the same clean-up as the inside of a window.
+4. for a model that plants its feet (``plant_feet``), a chain with seams is planted once more
+   over its whole length, so seams get the same clean-up as the inside of a window.
 
 Each segment's frames are appended window after window; the frame labels change at the
 segment bounds. A single segment no longer than ``T`` is the first ``n`` frames of
@@ -32,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..motion_head import ancestor_matrix, plant_feet
+from ..motion_head import FOOT_JOINTS, ancestor_matrix, contact_weights, plant_feet
 from ..skeletons import get_skeleton
 
 DEFAULT_OVERLAP = 8  # frames shared by two consecutive windows
@@ -76,24 +81,17 @@ def _heading(j: np.ndarray, left: int, right: int) -> np.ndarray:
     return np.arctan2(h[:, 1], h[:, 0])
 
 
-def _rot_z(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _mean_angle(a: np.ndarray) -> float:
-    return float(np.arctan2(np.sin(a).mean(), np.cos(a).mean()))
-
-
 class _Chain:
     """The growing motion and the skeleton facts its seams need."""
 
-    def __init__(self, skeleton: str, overlap: int):
+    def __init__(self, skeleton: str, overlap: int, fps: float):
         sk = get_skeleton(skeleton)
+        self.fps = fps
         self.parents = sk.parents
         self.reach = ancestor_matrix(sk.parents)
         names = sk.joint_names
         self.left, self.right = names.index("HipLeft"), names.index("HipRight")
+        self.ankles = [names.index(a) for a, _ in FOOT_JOINTS if a in names]
         self.names = names
         self.overlap = overlap
         self.joints = np.zeros((0, len(names), 3))
@@ -104,17 +102,31 @@ class _Chain:
         return min(self.overlap, len(self.joints))
 
     def align(self, w: np.ndarray) -> np.ndarray:
-        """Window ``w (T, V, 3)`` turned and moved so that its first ``overlap`` frames face and
-        stand where the chain's last ``overlap`` frames do."""
+        """Candidate windows ``w (N, T, V, 3)`` turned and moved so that their first ``overlap``
+        frames face and stand where the chain's last ``overlap`` frames do."""
         k = self.k
-        tail, head = self.joints[-k:], w[:k]
-        turn = _mean_angle(
-            _heading(tail, self.left, self.right) - _heading(head, self.left, self.right)
-        )
-        r = _rot_z(turn)
-        rotated = w @ r.T
-        shift = (tail[:, 0, :2] - rotated[:k, 0, :2]).mean(axis=0)
-        rotated[..., :2] += shift
+        tail, head = self.joints[-k:], w[:, :k]
+        h_tail = _heading(tail, self.left, self.right)  # (k,)
+        h_head = _heading(head.reshape(-1, *head.shape[2:]), self.left, self.right)
+        diff = h_tail[None] - h_head.reshape(len(w), k)
+        turn = np.arctan2(np.sin(diff).mean(axis=1), np.cos(diff).mean(axis=1))  # (N,)
+        c, s = np.cos(turn), np.sin(turn)
+        rotated = np.array(w, np.float64, copy=True)
+        x, y = w[..., 0], w[..., 1]
+        rotated[..., 0] = c[:, None, None] * x - s[:, None, None] * y
+        rotated[..., 1] = s[:, None, None] * x + c[:, None, None] * y
+        shift = (tail[None, :, 0, :2] - rotated[:, :k, 0, :2]).mean(axis=1)  # (N, 2)
+        if len(self.ankles) == 2:
+            # where a foot stands on the floor in both, put the window's foot where the chain's
+            # is: the cross-fade then holds it instead of sliding it by the difference
+            wt = contact_weights(tail[None], self.fps, self.names)  # (1, k, 2)
+            wh = contact_weights(rotated[:, :k], self.fps, self.names)  # (N, k, 2)
+            both = np.minimum(wt, wh)
+            total = both.sum(axis=(1, 2))
+            d = tail[None, :, self.ankles, :2] - rotated[:, :k][:, :, self.ankles, :2]
+            on_feet = (both[..., None] * d).sum(axis=(1, 2)) / np.maximum(total, 1e-9)[:, None]
+            shift = np.where((total >= 1.0)[:, None], on_feet, shift)
+        rotated[..., :2] += shift[:, None, None]
         return rotated
 
     def mismatch(self, aligned: np.ndarray) -> float:
@@ -187,7 +199,7 @@ def compose(
         raise ValueError(f"candidates: expected >= 1, got {candidates}")
     if not g.places_in_metres:
         raise ValueError(f"{g.path.name}: compose needs a model whose output converts to metres")
-    chain = _Chain(cfg.skeleton, overlap)
+    chain = _Chain(cfg.skeleton, overlap, float(cfg.fps))
     labels = np.zeros(total, np.int64)
     bounds, used, seams = [], [], []
     window, pos = 0, 0
@@ -197,12 +209,12 @@ def compose(
         while left > 0:
             seeds = _window_seeds(seed, window, candidates)
             raw = g.generate(np.full(len(seeds), label), seeds=seeds, psi=psi, variation=variation)
-            wins = g.to_joints(raw, plant=False).astype(np.float64)
+            wins = g.to_joints(raw).astype(np.float64)
             if window == 0:
                 best = 0
                 aligned = wins[0]
             else:
-                options = [chain.align(w) for w in wins]
+                options = chain.align(wins)
                 best = int(np.argmin([chain.mismatch(w) for w in options]))
                 aligned = options[best]
             step = min(left, t if window == 0 else t - overlap)
@@ -216,6 +228,6 @@ def compose(
         labels[start:pos] = label
         bounds.append((start, pos))
     joints = chain.joints
-    if cfg.output == "bones" and cfg.plant_feet:
+    if seams and cfg.output == "bones" and cfg.plant_feet:
         joints = plant_feet(joints[None], cfg.fps, chain.names)[0]
     return Sequence(joints.astype(np.float32), labels, bounds, float(cfg.fps), used, seams)

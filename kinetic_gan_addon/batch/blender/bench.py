@@ -11,6 +11,7 @@ machine's load affect both alike; on a shared machine the engine's own time stil
 (it does not depend on that noise).
 """
 
+import dataclasses
 import json
 import tempfile
 import time
@@ -20,6 +21,7 @@ import bpy
 import numpy as np
 
 from ..core import driver, manifest
+from ..core.spec import ENGINES, SpecError
 from . import worker
 from .stage import quiet_stdout
 
@@ -84,16 +86,40 @@ def bare_render(stage, folder: Path) -> float:
     return total
 
 
-def run(spec_path: Path | None, clips: int, out: Path | None, model: str = "default") -> dict:
+def with_render(p: driver.Prepared, engine: str | None, samples: int | None) -> driver.Prepared:
+    """``p`` with its spec's ``[render] engine`` and ``samples`` replaced where given (the same
+    plan: clips, cameras, lighting and bodies do not depend on the engine)."""
+    if engine is None and samples is None:
+        return p
+    if engine is not None and engine not in ENGINES:
+        raise SpecError(f"--render-engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
+    if samples is not None and samples < 1:
+        raise SpecError(f"--samples: expected a whole number >= 1, got {samples}")
+    r = p.spec.render
+    render = dataclasses.replace(
+        r, engine=engine or r.engine, samples=samples if samples is not None else r.samples
+    )
+    return dataclasses.replace(p, spec=dataclasses.replace(p.spec, render=render))
+
+
+def run(
+    spec_path: Path | None,
+    clips: int,
+    out: Path | None,
+    model: str = "default",
+    engine: str | None = None,
+    samples: int | None = None,
+) -> dict:
     """Each clip goes through the pipeline, then its frames through the bare engine, in turn
-    (so that a change in machine load hits both alike)."""
+    (so that a change in machine load hits both alike). ``engine`` and ``samples`` override the
+    spec's ``[render]`` (to bench one spec with every engine)."""
     with tempfile.TemporaryDirectory(prefix="kgan_bench_") as tmp:
         tmp = Path(tmp)
         own_spec = spec_path is not None
         spec_path = Path(spec_path) if own_spec else default_spec(tmp, clips, model)
         target = Path(out) if out else tmp / "out"
         t0 = time.perf_counter()
-        p = driver.prepare(spec_path)
+        p = with_render(driver.prepare(spec_path), engine, samples)
         w = worker.worker_for(p.spec)
         target.mkdir(parents=True, exist_ok=True)
         startup = time.perf_counter() - t0
@@ -120,6 +146,7 @@ def run(spec_path: Path | None, clips: int, out: Path | None, model: str = "defa
         "frames": frames,
         "resolution": list(p.spec.render.resolution),
         "engine": w.engine,
+        "samples": p.spec.render.samples,
         "startup_s": round(startup, 3),
         "pipeline_s": round(pipeline, 3),
         "engine_inside_pipeline_s": round(w.render_seconds - engine_start, 3),
@@ -136,7 +163,7 @@ def run(spec_path: Path | None, clips: int, out: Path | None, model: str = "defa
 
 
 def main(args) -> None:
-    result = run(args.spec, args.clips, args.out, args.model)
+    result = run(args.spec, args.clips, args.out, args.model, args.render_engine, args.samples)
     print(
         f"{result['clips']} clips, {result['frames']} frames at {result['resolution'][0]}x"
         f"{result['resolution'][1]} ({result['engine']}): {result['clips_per_hour']:.0f} clips/hour, "

@@ -47,16 +47,24 @@ def bone_length_variation(joints: np.ndarray, parents: list[int] | np.ndarray) -
     return float(100.0 * cv.mean())
 
 
+def contact_speeds(
+    joints: np.ndarray, feet: list[int], fps: float, contact_height: float = 0.05
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(N, T-1, F)`` horizontal speed (m/s) of the ``feet`` joints between consecutive frames
+    and whether the step is in ground contact (the foot below ``contact_height`` in either frame)."""
+    joints = np.asarray(joints, dtype=np.float64)
+    f = joints[:, :, feet]  # (N, T, F, 3)
+    speed = np.linalg.norm(np.diff(f[..., :2], axis=1), axis=-1) * fps  # (N, T-1, F)
+    height = np.minimum(f[:, 1:, :, 2], f[:, :-1, :, 2])
+    return speed, height < contact_height
+
+
 def foot_skating(
     joints: np.ndarray, feet: list[int], fps: float, contact_height: float = 0.05
 ) -> dict[str, float]:
     """Mean horizontal speed (m/s) of the ``feet`` joints while in ground contact, and the
     fraction of frames in contact."""
-    joints = np.asarray(joints, dtype=np.float64)
-    f = joints[:, :, feet]  # (N, T, F, 3)
-    speed = np.linalg.norm(np.diff(f[..., :2], axis=1), axis=-1) * fps  # (N, T-1, F)
-    height = np.minimum(f[:, 1:, :, 2], f[:, :-1, :, 2])
-    contact = height < contact_height
+    speed, contact = contact_speeds(joints, feet, fps, contact_height)
     n = int(contact.sum())
     return {
         "foot_skate": float(speed[contact].mean()) if n else 0.0,
