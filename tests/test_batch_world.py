@@ -177,3 +177,38 @@ def test_a_patterned_floor_is_rendered_with_its_tiles(tmp_path):
     floor_rows = img[-20:].reshape(-1, 3).mean(1)
     assert np.percentile(floor_rows, 90) - np.percentile(floor_rows, 10) > 15  # two tile shades
     assert bpy.data.objects["KGAN_Floor"] == stage.floor
+
+
+def test_a_sunlit_floor_is_not_clipped_to_white_in_a_lit_render(tmp_path):
+    bpy = pytest.importorskip("bpy")
+    from batch_support import random_model
+
+    from kinetic_gan_addon.batch.blender import worker
+    from kinetic_gan_addon.batch.core.spec import check_classes
+    from kinetic_gan_addon.deps import model_runtime
+
+    model = random_model(tmp_path / "tiny.safetensors")
+    spec = spec_from_dict({"model": {"path": str(model), "backend": "numpy"},
+                           "motion": {"classes": ["walk"], "frames": 2, "seed": 1},
+                           "render": {"engine": "CYCLES", "samples": 4, "resolution": [64, 48]},
+                           "lighting": {"hdri": ["sunrise"], "hdri_strength": [1.4, 1.4],
+                                        "sun_strength": [4, 4], "sun_elevation": [70, 70]},
+                           "outputs": {"video": "png", "skeleton": False, "pyskl": False},
+                           "cameras": [{"azimuth": 0, "elevation": 30}]},
+                          tmp_path / "spec.toml")  # fmt: skip
+    g = model_runtime.load_generator(spec.model.path)
+    (item,) = build_plan(spec, list(g.classes), check_classes(spec, list(g.classes)))
+    try:
+        worker.render_clip(item, tmp_path / "out", spec)
+    finally:
+        worker._WORKERS.clear()
+    clip = tmp_path / "out" / "clips" / item.name
+    png = sorted((clip / item.video_name(item.cameras[0])).glob("*.png"))[0]
+    img = bpy.data.images.load(str(png))
+    try:
+        px = np.array(img.pixels[:], np.float32).reshape(48, 64, 4)[..., :3]
+    finally:
+        bpy.data.images.remove(img)
+    floor = px[:6]  # image rows run bottom-up: the floor in front of the feet
+    # with Blender's "Standard" view transform this floor is pure white (1.0 in every channel)
+    assert floor.max() < 0.97 and floor.mean() > 0.3

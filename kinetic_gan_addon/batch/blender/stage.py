@@ -110,7 +110,10 @@ class Stage:
         sc.render.fps, sc.render.fps_base = fps, fps / motion.fps
         sc.frame_start, sc.frame_end = 1, motion.frames
         sc.render.use_file_extension = True
-        sc.view_settings.view_transform = "Standard"
+        # Workbench shows the colours as they are; lit renders need a film-like curve, else a
+        # sunlit floor clips to white (AgX: Blender's default since 4.0)
+        lit = self.engine != compat_render.WORKBENCH
+        sc.view_settings.view_transform = "AgX" if lit else "Standard"
         compat_render.disable_stamps(sc)
         world = bpy.data.worlds.new("KGAN_World")
         sc.world = world
