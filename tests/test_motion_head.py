@@ -352,3 +352,11 @@ def test_the_lift_out_of_the_floor_is_spread_and_never_short():
     assert np.all(lift >= hard - 1e-6)
     # the lift itself changes gently: a third of the per-frame depth's jolt
     assert np.abs(np.diff(lift, 2)).max() < np.abs(np.diff(hard, 2)).max() / 3
+
+
+def test_a_velocity_slot_is_as_steady_at_frame_0_as_after_it():
+    joints, *_ = _skating_walker()  # gliding at 0.5 m/s from its first frame
+    slot = mh.encode_root(joints, velocity=True)
+    assert np.allclose(slot[:, 0, :2], slot[:, 1, :2]) and np.abs(slot[:, 1, 1]).max() > 0.01
+    one = mh.encode_root(joints[:, :1], velocity=True)
+    assert np.array_equal(one[:, 0, :2], np.zeros((1, 2)))

@@ -81,3 +81,52 @@ def test_the_trainer_logs_the_term(tmp_path):
     tr = Trainer(opts, data=data, log=lambda *a: None)
     rec = tr.g_step()
     assert rec["motion"] > 0 and math.isfinite(rec["motion"])
+
+
+def _ramped(x):
+    """``x`` whose frame-to-frame changes grow from 0 to twice their size over the window (the
+    same mean change): a window that starts from rest and ends fast."""
+    d = x[:, :, 1:] - x[:, :, :-1]
+    r = torch.linspace(0.0, 2.0, d.shape[2])[None, None, :, None]
+    out = torch.cat([x[:, :, :1], x[:, :, :1] + torch.cumsum(d * r, dim=2)], dim=2)
+    out[:, :2, :, 0] = x[:, :2, :, 0] * torch.linspace(0.0, 2.0, x.shape[2])[None, None, :]
+    return out
+
+
+def test_profiles_see_a_window_that_starts_from_rest():
+    x, y = _windows(seed=5)
+    root = dict(root_mean=[0.0, 0.0, 0.9], root_scale=[0.1, 0.1, 0.3])
+    plain = MotionStatsTerm(x, y, 3, **root)
+    prof = MotionStatsTerm(x, y, 3, **root, profiles=True)
+    assert prof(x, y).item() < 1e-10  # real windows still match themselves
+    m = prof.moments(x)
+    assert [tuple(a.shape) for a in m] == [(60, 3, 5), (60, 3, 5), (60, 15), (60, 1), (60, 15)]
+    ramp = _ramped(x)
+    # the mean speed is about the same, so the plain term sees only the ramp's acceleration;
+    # frame by frame the motion is 0 at the start and 2x at the end
+    assert prof(ramp, y).item() > 3 * plain(ramp, y).item()
+    assert prof(ramp, y).item() > 0.2
+
+
+def test_the_profile_gradient_evens_out_a_window():
+    x, y = _windows(seed=6)
+    term = MotionStatsTerm(x, y, 3, profiles=True)
+    fake = _ramped(x).clone().requires_grad_(True)
+    opt = torch.optim.Adam([fake], lr=2e-3)
+    for _ in range(600):
+        opt.zero_grad()
+        loss = term(fake, y)
+        loss.backward()
+        opt.step()
+    d = (fake.detach()[:, :, 1:] - fake.detach()[:, :, :-1]).abs().mean((0, 1, 3))  # (T-1,)
+    ramp = (_ramped(x)[:, :, 1:] - _ramped(x)[:, :, :-1]).abs().mean((0, 1, 3))
+    assert ramp[:3].mean() < 0.2 * ramp[-3:].mean()  # before: from rest
+    assert d[:3].mean() > 0.7 * d[-3:].mean()  # after: steady
+
+
+def test_profiles_need_the_motion_term():
+    from model_runtime.train import TrainOptions
+
+    with pytest.raises(ValueError, match="motion_profiles needs motion_weight"):
+        TrainOptions(motion_profiles=True)
+    assert TrainOptions(motion_profiles=True, motion_weight=0.5).motion_profiles

@@ -251,6 +251,7 @@ class Trainer:
         return MotionStatsTerm(
             self.x, self.y, len(self.data["class_names"]),
             body["root_mean"] if velocity else None, body["root_scale"] if velocity else None,
+            profiles=self.opts.motion_profiles,
         )  # fmt: skip
 
     # -- state --------------------------------------------------------------------------------

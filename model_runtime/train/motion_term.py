@@ -16,6 +16,13 @@ idea on the critic's features):
   and jitter of every part of the body;
 - with a root-velocity bone output, ``m_0`` is the root's mean horizontal speed (its steps in
   metres, the slot's normalisation undone): how far the class travels;
+- with ``profiles`` (``--motion-profiles``) also, frame by frame, ``p_1(t)``: the mean
+  ``|Δx|`` over all channels between frames t-1 and t (the whole body's motion), and with a
+  root-velocity output ``p_0(t)``: the root's horizontal speed. Real windows are cut anywhere in
+  a take, so their profiles are flat; a generator that starts every window from rest, or slows
+  towards its end (measured: walks 1.35 m/s in the middle of a window and 0.15 at its end, runs
+  0.13 m/s at its start and 2.6 m/s later, real walks 1.19 m/s and runs 3.2 m/s in every frame)
+  is told where;
 - ``c`` runs over the classes present in the batch (their windows' statistics are averaged
   before the log, so a class with two windows in the batch gives one noisy estimate of its
   mean, not a per-window target: the spread of speeds within a class is left to the critic);
@@ -33,15 +40,22 @@ import torch
 EPS_SHARE = 0.01
 
 
-def _moments(x: torch.Tensor, root_mean=None, root_scale=None) -> list[torch.Tensor]:
-    """Per window: ``m_1``, ``m_2`` as ``(N, C, V)`` and, with a root-velocity normalisation,
-    ``m_0`` as ``(N, 1)``."""
+def _moments(
+    x: torch.Tensor, root_mean=None, root_scale=None, profiles=False
+) -> list[torch.Tensor]:
+    """Per window: ``m_1``, ``m_2`` as ``(N, C, V)``, with a root-velocity normalisation ``m_0``
+    as ``(N, 1)``, and with ``profiles`` ``p_1`` (and with the root ``p_0``) as ``(N, T-1)``."""
     d1 = x[:, :, 1:] - x[:, :, :-1]
     d2 = d1[:, :, 1:] - d1[:, :, :-1]
     out = [d1.abs().mean(2), d2.abs().mean(2)]
+    if profiles:
+        out.append(d1.abs().mean((1, 3)))
     if root_mean is not None:
         step = root_mean[:2, None] + root_scale[:2, None] * x[:, :2, 1:, 0]  # (N, 2, T-1) m
-        out.append(step.norm(dim=1).mean(1, keepdim=True))
+        speed = step.norm(dim=1)
+        out.append(speed.mean(1, keepdim=True))
+        if profiles:
+            out.append(speed)
     return out
 
 
@@ -49,12 +63,13 @@ class MotionStatsTerm:
     """``L_motion`` of a batch, against per-class statistics measured once on real windows."""
 
     def __init__(self, real: torch.Tensor, labels: torch.Tensor, n_classes: int,
-                 root_mean=None, root_scale=None):  # fmt: skip
+                 root_mean=None, root_scale=None, profiles: bool = False):  # fmt: skip
         if real.ndim != 4 or real.shape[2] < 3:
             raise ValueError(
                 f"real windows: expected (N, C, T >= 3, V), got shape {tuple(real.shape)}"
             )
         dev, dt = real.device, real.dtype
+        self.profiles = bool(profiles)
         self.root_mean = None if root_mean is None else torch.as_tensor(root_mean, dtype=dt).to(dev)
         self.root_scale = (
             None if root_scale is None else torch.as_tensor(root_scale, dtype=dt).to(dev)
@@ -76,7 +91,7 @@ class MotionStatsTerm:
         self.n_classes = n_classes
 
     def moments(self, x: torch.Tensor) -> list[torch.Tensor]:
-        return _moments(x, self.root_mean, self.root_scale)
+        return _moments(x, self.root_mean, self.root_scale, self.profiles)
 
     def __call__(self, fake: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
         onehot = torch.nn.functional.one_hot(labels, self.n_classes).to(fake.dtype)  # (N, K)

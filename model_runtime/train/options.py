@@ -52,6 +52,9 @@ class TrainOptions:
     # weight of the motion-statistics term in L_G (.motion_term: per-class speed, acceleration
     # and root speed matched to the real windows; 0 = off)
     motion_weight: float = 0.0
+    # the motion term also matches, frame by frame, the class's mean body motion and root speed
+    # (real windows are steady from their first frame to their last; .motion_term)
+    motion_profiles: bool = False
 
     def __post_init__(self):
         self.widths = tuple(int(w) for w in self.widths)
@@ -83,6 +86,8 @@ class TrainOptions:
             raise ValueError(f"TrainOptions.label_std: expected >= 0, got {self.label_std}")
         if not self.motion_weight >= 0:
             raise ValueError(f"TrainOptions.motion_weight: expected >= 0, got {self.motion_weight}")
+        if self.motion_profiles and not self.motion_weight > 0:
+            raise ValueError("TrainOptions.motion_profiles needs motion_weight > 0")
         if self.bone_weight < 0:
             raise ValueError(f"TrainOptions.bone_weight: expected >= 0, got {self.bone_weight}")
 
