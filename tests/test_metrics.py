@@ -14,6 +14,7 @@ from model_runtime.train.metrics.kinematics import (
     ground_penetration,
     hip_width,
     mean_acceleration,
+    motion_profile_deviation,
     root_speed,
 )
 from model_runtime.train.metrics.mmd import authors_mmd, bandwidths, mmd_rbf, per_class_mmd
@@ -150,6 +151,18 @@ def test_body_figures_on_known_poses():
     assert ground_penetration(sunk) == pytest.approx(0.03)
 
 
+def test_a_steady_walk_has_a_flat_profile_and_one_from_rest_does_not():
+    steady = rigid_walk(n=8, t=32, speed=1.0)
+    labels = np.arange(8) % 2
+    assert motion_profile_deviation(steady, labels) == pytest.approx(0.0, abs=1e-9)
+    # the same walk speeding up from 0.1 to 1.9 m/s over the window
+    ramp = steady.copy()
+    v = np.linspace(0.1, 1.9, 31)
+    ramp[:, 1:, :, 0] = ramp[:, :1, :, 0] + np.cumsum(v / 30.0)[None, :, None]
+    dev = motion_profile_deviation(ramp, labels)
+    assert dev == pytest.approx(np.abs(np.log(v / v.mean())).mean(), rel=1e-6) and dev > 0.4
+
+
 def test_registry_runs_every_metric_with_a_classifier_stand_in():
     rng = np.random.default_rng(6)
     ref, cmp_ = clips(rng, 40), clips(rng, 40)
@@ -175,7 +188,8 @@ def test_registry_runs_every_metric_with_a_classifier_stand_in():
     res = calc_metrics(names, ctx)
     for key in ("mmd_a", "mmd_s", "mmd_a_authors", "fid", "accuracy", "diversity",
                 "multimodality", "bone_cv_pct", "foot_skate", "hip_width", "hip_width_err_pct",
-                "broken_pct", "accel", "accel_ratio", "penetration", "root_speed_ratio/0"):  # fmt: skip
+                "broken_pct", "accel", "accel_ratio", "penetration", "root_speed_ratio/0",
+                "profile_dev", "profile_dev_real"):  # fmt: skip
         assert np.isfinite(res[key]), key
     with pytest.raises(ValueError, match="unknown metric"):
         calc_metric("nope", ctx)

@@ -51,6 +51,7 @@ COLUMNS = [
     ("broken_pct", "Broken %", "{:.1f}"),
     ("penetration", "Penetration m", "{:.4f}"),
     ("root_speed_ratio_worst", "Root speed / real (worst class)", "{:.2f}"),
+    ("profile_dev", "Profile dev.", "{:.3f}"),
 ]
 
 

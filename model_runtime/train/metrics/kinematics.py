@@ -14,6 +14,11 @@
   joint farther than ``BROKEN_REACH_M`` from the pelvis; ground penetration: the mean depth
   (m) of each frame's lowest joint under the floor (0 where it is above); root speed: the mean
   horizontal speed (m/s) of the root, per clip.
+- Motion profile deviation: per class, the mean joint speed at each frame step of the window
+  (over the class's clips and all joints); its mean ``|log(profile(t) / mean_t profile)|``,
+  averaged over classes. Real windows are cut anywhere in a take, so their profile is flat (≈0
+  but for sampling noise); a generator that starts its windows from rest or slows down towards
+  their end shows it here, and composed or longer motion inherits it at every window seam.
 
 Shapes: joints ``(N, T, V, 3)`` in metres, Z up.
 """
@@ -30,6 +35,7 @@ __all__ = [
     "broken_rate",
     "ground_penetration",
     "root_speed",
+    "motion_profile_deviation",
 ]
 
 BROKEN_REACH_M = 1.3  # a joint farther than this from the pelvis: no human body (real max ~1.1)
@@ -102,3 +108,16 @@ def root_speed(joints: np.ndarray, fps: float, root: int = 0) -> np.ndarray:
     """``(N,)`` mean horizontal root speed (m/s) of each clip."""
     r = np.asarray(joints, dtype=np.float64)[:, :, root, :2]
     return np.linalg.norm(np.diff(r, axis=1), axis=-1).mean(axis=1) * fps
+
+
+def motion_profile_deviation(joints: np.ndarray, labels: np.ndarray) -> float:
+    """Mean over classes of the mean ``|log(p(t) / mean_t p)|``, ``p(t)`` the class's mean joint
+    displacement between frames t and t+1 (see the module docstring); ``labels (N,)``."""
+    j = np.asarray(joints, dtype=np.float64)
+    step = np.linalg.norm(np.diff(j, axis=1), axis=-1).mean(axis=2)  # (N, T-1)
+    labels = np.asarray(labels)
+    devs = []
+    for c in np.unique(labels):
+        p = np.maximum(step[labels == c].mean(axis=0), 1e-9)
+        devs.append(np.abs(np.log(p / p.mean())).mean())
+    return float(np.mean(devs))
