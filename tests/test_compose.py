@@ -149,5 +149,6 @@ def test_chained_walks_slide_their_feet_little_more_than_single_windows(bundled)
     alone = foot_skating(windows, feet, fps)["foot_skate"]
     walks = np.stack([compose(bundled, [("walk", int(10 * fps))], seed=s).joints for s in range(8)])
     chained = foot_skating(walks, feet, fps)["foot_skate"]
-    # 36 seams in all (measured 1.18x; seams aligned on the root alone: 1.43x)
+    # 36 seams in all (measured 0.88x; with the export before, 1.18x, and seams aligned on the
+    # root alone 1.43x)
     assert chained < 1.3 * alone

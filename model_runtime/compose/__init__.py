@@ -17,8 +17,8 @@ overlap by ``overlap`` frames:
    matches the chain's, and moved on the floor plane so that a foot that stands on the floor in
    both is where the chain's is (the contact-weighted mean ankle offset; the roots' mean offset
    when no foot stands in both), so the cross-fade holds a standing foot instead of sliding it
-   (chained 10 s walks slid their feet 1.43x as fast as single windows with root alignment,
-   1.18x with this);
+   (with the s32K export, chained 10 s walks slid their feet 1.43x as fast as single windows
+   with root alignment, 1.18x with this; with the s32P export 0.88x);
 3. over the overlap the two are cross-faded in a space that keeps bone lengths: root positions
    and bone lengths are blended linearly, bone directions by normalised linear interpolation,
    and the joints rebuilt by forward kinematics, so a bone-output model's bones keep their exact
