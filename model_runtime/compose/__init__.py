@@ -76,9 +76,10 @@ def _assemble(root, dirs, lengths, reach_mask) -> np.ndarray:
 
 
 def _heading(j: np.ndarray, left: int, right: int) -> np.ndarray:
-    """``(T,)`` angle (rad) of the hip line right -> left on the floor plane."""
-    h = j[:, left, :2] - j[:, right, :2]
-    return np.arctan2(h[:, 1], h[:, 0])
+    """``(..., T)`` angle (rad) of the hip line right -> left on the floor plane, from joints
+    ``(..., T, V, 3)``."""
+    h = j[..., left, :2] - j[..., right, :2]
+    return np.arctan2(h[..., 1], h[..., 0])
 
 
 class _Chain:
@@ -106,9 +107,7 @@ class _Chain:
         frames face and stand where the chain's last ``overlap`` frames do."""
         k = self.k
         tail, head = self.joints[-k:], w[:, :k]
-        h_tail = _heading(tail, self.left, self.right)  # (k,)
-        h_head = _heading(head.reshape(-1, *head.shape[2:]), self.left, self.right)
-        diff = h_tail[None] - h_head.reshape(len(w), k)
+        diff = _heading(tail, self.left, self.right) - _heading(head, self.left, self.right)
         turn = np.arctan2(np.sin(diff).mean(axis=1), np.cos(diff).mean(axis=1))  # (N,)
         c, s = np.cos(turn), np.sin(turn)
         rotated = np.array(w, np.float64, copy=True)
