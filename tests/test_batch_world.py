@@ -15,6 +15,42 @@ def _spec(lighting, **extra):
                            "lighting": lighting, **extra})  # fmt: skip
 
 
+def _first_cycles_frame(tmp_path, name, lighting, camera, samples=1):
+    """Render one 2-frame clip of a random model with Cycles at 64x48 (PNG frames); its first
+    frame ``(48, 64, 3)`` (rows bottom-up, as Blender stores them) and its ``labels.json``."""
+    bpy = pytest.importorskip("bpy")
+    from batch_support import random_model
+
+    from kinetic_gan_addon.batch.blender import worker
+    from kinetic_gan_addon.batch.core.spec import check_classes
+    from kinetic_gan_addon.deps import model_runtime
+
+    model = random_model(tmp_path / "tiny.safetensors")
+    spec = spec_from_dict({"model": {"path": str(model), "backend": "numpy"},
+                           "motion": {"classes": ["walk"], "frames": 2, "seed": 1},
+                           "render": {"engine": "CYCLES", "samples": samples, "resolution": [64, 48]},
+                           "lighting": lighting,
+                           "outputs": {"video": "png", "skeleton": False, "pyskl": False},
+                           "cameras": [camera]},
+                          tmp_path / "spec.toml")  # fmt: skip
+    g = model_runtime.load_generator(spec.model.path)
+    (item,) = build_plan(spec, list(g.classes), check_classes(spec, list(g.classes)))
+    out = tmp_path / name
+    try:
+        worker.render_clip(item, out, spec)
+    finally:
+        worker._WORKERS.clear()
+    clip = out / "clips" / item.name
+    labels = json.loads((clip / "labels.json").read_text())
+    png = sorted((clip / item.video_name(item.cameras[0])).glob("*.png"))[0]
+    img = bpy.data.images.load(str(png))
+    try:
+        px = np.array(img.pixels[:], np.float32).reshape(48, 64, 4)[..., :3]
+    finally:
+        bpy.data.images.remove(img)
+    return px, labels
+
+
 def test_hdri_draws_have_their_own_stream_and_stay_in_range():
     none = build_plan(_spec({"hdri": "none"}), ["walk", "jump"], [0, 1])
     auto = build_plan(_spec({"hdri_strength": [0.5, 2.0]}), ["walk", "jump"], [0, 1])
@@ -48,38 +84,10 @@ def test_every_hdri_ships_with_this_blender():
 
 
 def test_a_cycles_frame_is_backed_by_its_hdri(tmp_path):
-    bpy = pytest.importorskip("bpy")
-    from batch_support import random_model
-
-    from kinetic_gan_addon.batch.blender import worker
-    from kinetic_gan_addon.batch.core.spec import check_classes
-    from kinetic_gan_addon.deps import model_runtime
-
-    model = random_model(tmp_path / "tiny.safetensors")
     frames = {}
     for hdri in ("none", ["forest"]):
-        spec = spec_from_dict({"model": {"path": str(model), "backend": "numpy"},
-                               "motion": {"classes": ["walk"], "frames": 2, "seed": 1},
-                               "render": {"engine": "CYCLES", "samples": 1, "resolution": [64, 48]},
-                               "lighting": {"hdri": hdri, "floor": False},
-                               "outputs": {"video": "png", "skeleton": False, "pyskl": False},
-                               "cameras": [{"azimuth": 0, "elevation": 0}]},
-                              tmp_path / "spec.toml")  # fmt: skip
-        g = model_runtime.load_generator(spec.model.path)
-        (item,) = build_plan(spec, list(g.classes), check_classes(spec, list(g.classes)))
-        out = tmp_path / str(hdri)
-        try:
-            worker.render_clip(item, out, spec)
-        finally:
-            worker._WORKERS.clear()
-        clip = out / "clips" / item.name
-        labels = json.loads((clip / "labels.json").read_text())
-        png = sorted((clip / item.video_name(item.cameras[0])).glob("*.png"))[0]
-        img = bpy.data.images.load(str(png))
-        try:
-            px = np.array(img.pixels[:], np.float32).reshape(48, 64, 4)[..., :3]
-        finally:
-            bpy.data.images.remove(img)
+        px, labels = _first_cycles_frame(tmp_path, str(hdri), {"hdri": hdri, "floor": False},
+                                         {"azimuth": 0, "elevation": 0})  # fmt: skip
         frames[str(hdri)] = (px, labels["lighting"])
     plain, plain_lit = frames["none"]
     forest, forest_lit = frames["['forest']"]
@@ -180,35 +188,9 @@ def test_a_patterned_floor_is_rendered_with_its_tiles(tmp_path):
 
 
 def test_a_sunlit_floor_is_not_clipped_to_white_in_a_lit_render(tmp_path):
-    bpy = pytest.importorskip("bpy")
-    from batch_support import random_model
-
-    from kinetic_gan_addon.batch.blender import worker
-    from kinetic_gan_addon.batch.core.spec import check_classes
-    from kinetic_gan_addon.deps import model_runtime
-
-    model = random_model(tmp_path / "tiny.safetensors")
-    spec = spec_from_dict({"model": {"path": str(model), "backend": "numpy"},
-                           "motion": {"classes": ["walk"], "frames": 2, "seed": 1},
-                           "render": {"engine": "CYCLES", "samples": 4, "resolution": [64, 48]},
-                           "lighting": {"hdri": ["sunrise"], "hdri_strength": [1.4, 1.4],
-                                        "sun_strength": [4, 4], "sun_elevation": [70, 70]},
-                           "outputs": {"video": "png", "skeleton": False, "pyskl": False},
-                           "cameras": [{"azimuth": 0, "elevation": 30}]},
-                          tmp_path / "spec.toml")  # fmt: skip
-    g = model_runtime.load_generator(spec.model.path)
-    (item,) = build_plan(spec, list(g.classes), check_classes(spec, list(g.classes)))
-    try:
-        worker.render_clip(item, tmp_path / "out", spec)
-    finally:
-        worker._WORKERS.clear()
-    clip = tmp_path / "out" / "clips" / item.name
-    png = sorted((clip / item.video_name(item.cameras[0])).glob("*.png"))[0]
-    img = bpy.data.images.load(str(png))
-    try:
-        px = np.array(img.pixels[:], np.float32).reshape(48, 64, 4)[..., :3]
-    finally:
-        bpy.data.images.remove(img)
+    lighting = {"hdri": ["sunrise"], "hdri_strength": [1.4, 1.4], "sun_strength": [4, 4],
+                "sun_elevation": [70, 70]}  # fmt: skip
+    px, _ = _first_cycles_frame(tmp_path, "out", lighting, {"azimuth": 0, "elevation": 30}, 4)
     floor = px[:6]  # image rows run bottom-up: the floor in front of the feet
     # with Blender's "Standard" view transform this floor is pure white (1.0 in every channel)
     assert floor.max() < 0.97 and floor.mean() > 0.3
