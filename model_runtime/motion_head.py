@@ -276,15 +276,15 @@ def plant_feet(joints: np.ndarray, fps: float, names, passes: int = PLANT_PASSES
 def encode_root(joints: np.ndarray, velocity: bool, clearance: bool = False) -> np.ndarray:
     """``(N, T, V, 3)`` joints in metres -> ``(N, T, 3)``, the root slot's quantity before
     normalising: the root position, or with ``velocity`` the step from the previous frame in x
-    and y (frame 0: frame 1's step; the decoder ignores it); z is the root's height, or with ``clearance`` the lowest joint's."""
+    and y (frame 0: frame 1's step; the decoder ignores it); z is the root's height, or with
+    ``clearance`` the lowest joint's."""
     j = np.asarray(joints, np.float64)
     root = j[:, :, ROOT]
     r = np.array(root, np.float64, copy=True)
     if velocity:
         r[:, 1:, :2] = np.diff(root[..., :2], axis=1)
         # frame 0 has no step of its own: it repeats frame 1's, so the slot is as steady as the
-        # motion (a 0 there taught the generator to start every window from rest, and the
-        # output's low-pass spread that over the first frames)
+        # motion (the decoder ignores it; a 0 there put a jump into the data's first step)
         r[:, 0, :2] = r[:, 1, :2] if r.shape[1] > 1 else 0.0
     if clearance:
         r[..., 2] = j[..., 2].min(axis=2)
