@@ -18,7 +18,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from batch_support import random_model, spec_text, tree  # noqa: E402
+from batch_support import assert_same_files, random_model, spec_text, tree  # noqa: E402
 
 from kinetic_gan_addon.compat import render as compat_render  # noqa: E402
 
@@ -72,7 +72,7 @@ def test_one_cpu_and_every_cpu_give_the_same_files(spec, tmp_path):
     assert len(videos) == 1
     # x264's settings text in the stream names the thread count it used
     assert b" threads=1 " in every[videos[0]] and b" threads=1 " in one[videos[0]]
-    assert one == every  # videos, labels, joints, manifest: every byte
+    assert_same_files(one, every)  # videos, labels, joints, manifest
 
 
 def _tiny_movie_scene(path: Path):

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from batch_support import random_model, spec_text, tree
+from batch_support import assert_same_files, random_model, spec_text, tree
 
 from kinetic_gan_addon.batch.core import driver, files, manifest
 
@@ -230,7 +230,7 @@ def test_render_never_touches_unrelated_files(tmp_path):
     after = tree(out)
     assert after.pop("clips/S001P001R001A001/important.txt") == b"added by the user"
     assert after.pop(next(k for k in after if k.startswith("photos/"))) == b"draft"
-    assert after == reference
+    assert_same_files(after, reference)
 
 
 def test_temporary_names_are_recognised_exactly():

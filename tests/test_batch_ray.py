@@ -22,7 +22,7 @@ if importlib.util.find_spec("ray") is None:
     )
 bpy = pytest.importorskip("bpy")
 
-from batch_support import label_files, random_model, spec_text, tree, wait_rows  # noqa: E402
+from batch_support import assert_same_files, random_model, spec_text, tree, wait_rows  # noqa: E402
 
 from kinetic_gan_addon.batch.blender import ray_tasks  # noqa: E402
 from kinetic_gan_addon.batch.core import files, ray_engine  # noqa: E402
@@ -82,9 +82,7 @@ def _rows(out: Path) -> list[str]:
 
 
 def _same_data_set(out: Path, ref: Path) -> None:
-    assert (out / "manifest.jsonl").read_bytes() == (ref / "manifest.jsonl").read_bytes()
-    assert label_files(out) == label_files(ref)
-    assert tree(out) == tree(ref)  # the videos too
+    assert_same_files(tree(out), tree(ref))  # labels, manifest, videos
     assert _partials(out) == []
 
 

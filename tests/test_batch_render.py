@@ -18,7 +18,13 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from batch_support import label_files, random_model, spec_text, tree, wait_rows  # noqa: E402
+from batch_support import (  # noqa: E402
+    assert_same_files,
+    random_model,
+    spec_text,
+    tree,
+    wait_rows,
+)
 
 from kinetic_gan_addon.batch.core import mp4, pose  # noqa: E402
 from kinetic_gan_addon.batch.core.plan import build_plan  # noqa: E402
@@ -200,8 +206,7 @@ def test_sigkill_then_resume_gives_the_same_data_set(setup, reference):
     assert "1 clip(s) already finished, skipped" in third.stderr
     assert "1 clip(s) rendered" in third.stderr
     assert (out / "manifest.jsonl").read_bytes() == (ref_out / "manifest.jsonl").read_bytes()
-    assert label_files(out) == label_files(ref_out)
-    assert tree(out) == tree(ref_out)  # the videos are byte-identical too
+    assert_same_files(tree(out), tree(ref_out))  # labels, manifest, videos
     _no_partials(out)
 
 
@@ -222,7 +227,7 @@ def test_signal_stops_after_the_clip_and_resumes(setup, reference, sig):
     assert sig.name.encode() in err and b"resume" in err
     assert not (out / "pyskl_2d.pkl").exists()
     _run(setup, out)
-    assert tree(out) == tree(ref_out)
+    assert_same_files(tree(out), tree(ref_out))
 
 
 def test_shards_add_up_to_the_unsharded_data_set(setup, reference):
@@ -235,7 +240,7 @@ def test_shards_add_up_to_the_unsharded_data_set(setup, reference):
     ]
     second = _run(setup, out, "--shard", "2/2")
     assert "data set complete" in second.stderr
-    assert tree(out) == tree(ref_out)
+    assert_same_files(tree(out), tree(ref_out))
 
 
 def test_damaged_clip_is_rendered_again(setup, reference):
@@ -248,7 +253,7 @@ def test_damaged_clip_is_rendered_again(setup, reference):
     proc = _run(setup, out)
     assert "1 clip(s) already finished, skipped" in proc.stderr
     assert "1 clip(s) rendered" in proc.stderr
-    assert tree(out) == tree(ref_out)
+    assert_same_files(tree(out), tree(ref_out))
 
 
 def test_concurrent_shards_into_one_folder(setup, reference):
@@ -266,7 +271,7 @@ def test_concurrent_shards_into_one_folder(setup, reference):
     ]
     errs = [p.communicate(timeout=300)[1] for p in procs]
     assert [p.returncode for p in procs] == [0, 0], errs
-    assert tree(out) == tree(ref_out)
+    assert_same_files(tree(out), tree(ref_out))
 
 
 def test_2d_joints_match_world_to_camera_view(setup, tmp_path):

@@ -160,6 +160,33 @@ def test_floor_patterns_are_drawn_apart_and_coloured_per_tile():
         _spec({"floor_pattern": "marble"})
 
 
+def test_lit_engines_draw_darker_floors_by_default():
+    """``floor_pattern = "auto"``: Workbench keeps the plain grey plane; EEVEE and Cycles draw a
+    floor per clip, each colour within the documented values, recorded in the labels."""
+    from kinetic_gan_addon.batch.core import clipdata
+    from kinetic_gan_addon.batch.core.plan import FLOOR_GREY, Floor
+
+    names, ids = ["walk", "jump"], [0, 1]
+    flat = build_plan(_spec({}), names, ids)
+    assert all(i.floor == Floor() for i in flat)
+    assert "floor" not in clipdata._lighting_label(flat[0], "BLENDER_WORKBENCH")
+    for engine in ("CYCLES", "BLENDER_EEVEE"):
+        lit = build_plan(_spec({}, render={"engine": engine}), names, ids)
+        same = build_plan(_spec({"floor_pattern": "random"}, render={"engine": engine}), names, ids)
+        assert [i.floor for i in lit] == [i.floor for i in same]
+        assert len({i.floor.pattern for i in lit}) > 1
+        for item in lit:
+            rgb = np.asarray(item.floor.colours)
+            assert rgb.max() <= 0.6 + 1e-9 and rgb.max() < max(FLOOR_GREY)
+            dark = rgb.max(axis=1)  # the HSV value of each colour
+            if item.floor.pattern == "checker":
+                assert 0.05 - 1e-9 <= dark[0] <= 0.2 + 1e-9 and 0.3 - 1e-9 <= dark[1]
+            label = clipdata._lighting_label(item, engine)["floor"]
+            assert label["pattern"] == item.floor.pattern and label["rgb"] == rgb.tolist()
+    plain = build_plan(_spec({"floor_pattern": "plain"}, render={"engine": "CYCLES"}), names, ids)
+    assert all(i.floor == Floor() for i in plain)
+
+
 def test_a_patterned_floor_is_rendered_with_its_tiles(tmp_path):
     bpy = pytest.importorskip("bpy")
     from kinetic_gan_addon.batch.blender.stage import BODY_COLORS, Stage
@@ -189,7 +216,7 @@ def test_a_patterned_floor_is_rendered_with_its_tiles(tmp_path):
 
 def test_a_sunlit_floor_is_not_clipped_to_white_in_a_lit_render(tmp_path):
     lighting = {"hdri": ["sunrise"], "hdri_strength": [1.4, 1.4], "sun_strength": [4, 4],
-                "sun_elevation": [70, 70]}  # fmt: skip
+                "sun_elevation": [70, 70], "floor_pattern": "plain"}  # fmt: skip
     px, _ = _first_cycles_frame(tmp_path, "out", lighting, {"azimuth": 0, "elevation": 30}, 4)
     floor = px[:6]  # image rows run bottom-up: the floor in front of the feet
     # with Blender's "Standard" view transform this floor is pure white (1.0 in every channel)

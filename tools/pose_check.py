@@ -15,7 +15,9 @@ Both per camera and over the whole set. MediaPipe pins its own numpy and protobu
 in its own environment, outside the project's two (``make pose-check``)::
 
     python3.11 -m venv .venv/mp && .venv/mp/bin/pip install mediapipe==0.10.14
-    .venv/mp/bin/python -m tools.pose_check out/pose-check [--json report.json]
+    .venv/mp/bin/python -m tools.pose_check out/pose-check [--json report.json] [--misses DIR]
+
+The JSON report also counts the frames found in each video (``videos``).
 """
 
 import argparse
@@ -64,12 +66,18 @@ def frames_of(video: Path):
         cap.release()
 
 
-def check(dataset: Path) -> dict:
+def check(dataset: Path, misses: Path | None = None) -> dict:
+    """The report; with ``misses``, every frame without a person found is also written there as
+    ``SAMPLE_tTTT.png``, to look at what the estimator could not see."""
+    import cv2
     import mediapipe as mp
 
     ours = [NTU_JOINTS.index(n) for n in MEDIAPIPE]
     theirs = list(MEDIAPIPE.values())
     per_cam: dict[str, dict] = {}
+    per_video: dict[str, dict] = {}
+    if misses is not None:
+        misses.mkdir(parents=True, exist_ok=True)
     with mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1) as estimator:
         for clip in sorted(p for p in (dataset / "clips").iterdir() if p.is_dir()):
             for labels_file in sorted(clip.glob("joints2d_C[0-9][0-9][0-9].npy")):
@@ -81,13 +89,19 @@ def check(dataset: Path) -> dict:
                     video = clip / sample
                 labels = np.load(labels_file).astype(np.float64)
                 stats = per_cam.setdefault(cam, {"frames": 0, "detected": 0, "errors": []})
+                counts = per_video.setdefault(sample, {"frames": 0, "detected": 0})
                 for t, rgb in enumerate(frames_of(video)):
                     h, w = rgb.shape[:2]
                     stats["frames"] += 1
+                    counts["frames"] += 1
                     result = estimator.process(rgb)
                     if result.pose_landmarks is None:
+                        if misses is not None:
+                            bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+                            cv2.imwrite(str(misses / f"{sample}_t{t:03d}.png"), bgr)
                         continue
                     stats["detected"] += 1
+                    counts["detected"] += 1
                     lm = result.pose_landmarks.landmark
                     uv = np.array([[lm[i].x * w - 0.5, lm[i].y * h - 0.5] for i in theirs])
                     height = np.ptp(labels[t, :, 1])
@@ -102,6 +116,7 @@ def check(dataset: Path) -> dict:
         all_detected += s["detected"]
         all_errors += s["errors"]
     report["all"] = _summary(all_frames, all_detected, all_errors)
+    report["videos"] = dict(sorted(per_video.items()))
     return report
 
 
@@ -118,8 +133,11 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("dataset", type=Path, help="a data set folder (with clips/)")
     parser.add_argument("--json", type=Path, help="also write the report here")
+    parser.add_argument(
+        "--misses", type=Path, help="write every frame without a person found here, as PNG"
+    )
     args = parser.parse_args(argv)
-    report = check(args.dataset)
+    report = check(args.dataset, args.misses)
     for cam, s in [*report["cameras"].items(), ("all", report["all"])]:
         err = s["median_error_of_height"]
         print(

@@ -138,7 +138,7 @@ class Stage:
 
     def _add_floor(self):
         mesh = bpy.data.meshes.new("KGAN_Floor")
-        if self.spec.lighting.floor_pattern == "plain":
+        if self.spec.lighting.floor_kind(self.spec.render.engine) == "plain":
             s = 20.0
             mesh.from_pydata([(-s, -s, 0), (s, -s, 0), (s, s, 0), (-s, s, 0)], [], [(0, 1, 2, 3)])
             mesh.materials.append(compat_render.flat_material("KGAN_Floor", FLOOR_RGBA))
@@ -366,7 +366,7 @@ class Stage:
 
     def pattern_floor(self, floor) -> None:
         """Colour the grid floor's cells with the clip's :class:`..core.plan.Floor`."""
-        if self.floor is None or self.spec.lighting.floor_pattern == "plain":
+        if self.floor is None or self.spec.lighting.floor_kind(self.spec.render.engine) == "plain":
             return
         rgb = floor.cell_colours(self._floor_cells)
         rgba = np.concatenate([rgb, np.ones((len(rgb), 1))], 1)

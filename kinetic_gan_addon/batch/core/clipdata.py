@@ -14,7 +14,7 @@ from ...deps import model_runtime
 from . import channels, files, raster
 from .cameras import opencv_to_kinect, project, to_camera
 from .motion import ModelInfo
-from .plan import CameraPlan, PlanItem
+from .plan import CameraPlan, Floor, PlanItem
 from .spec import Spec
 
 LABELS_VERSION = 1
@@ -94,6 +94,10 @@ def _lighting_label(item: PlanItem, engine: str) -> dict:
     if lit.hdri_for(engine):  # what lit and backed the render
         out["hdri"] = {"name": lit.hdri, "strength": lit.hdri_strength,
                        "rotation_deg": lit.hdri_rotation}  # fmt: skip
+    f = item.floor
+    if f != Floor():  # a drawn floor (the plain grey one is not recorded)
+        out["floor"] = {"pattern": f.pattern, "tile_m": f.tile, "rgb": [list(c) for c in f.colours],
+                        "jitter": f.jitter, "seed": f.seed}  # fmt: skip
     return out
 
 

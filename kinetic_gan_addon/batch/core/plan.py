@@ -167,7 +167,7 @@ class PlanItem:
     # for a clip of one action
     segments: tuple[tuple[int, int], ...] = ()
     occluders: tuple[Occluder, ...] = ()  # [occluders]: none unless the spec asks
-    floor: Floor = Floor()  # [lighting] floor_pattern: plain grey unless the spec asks
+    floor: Floor = Floor()  # [lighting] floor_pattern: plain grey for Workbench by default
 
     def frame_classes(self) -> np.ndarray:
         """``(frames,)`` int64: the class id of every frame."""
@@ -315,8 +315,8 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
         sun = lo if lo == hi else float(np.random.default_rng([*key, SUN_STREAM]).uniform(lo, hi))
         lighting = dataclasses.replace(lighting, sun_temperature=round(sun, 3))
     floor = Floor()
-    if light.floor_pattern != "plain":
-        floor = _floor(light, np.random.default_rng([*key, FLOOR_STREAM]))
+    if light.floor_kind(spec.render.engine) != "plain":
+        floor = _floor(light, spec.render.engine, np.random.default_rng([*key, FLOOR_STREAM]))
     occluders = _occluders(spec.occluders, cameras, np.random.default_rng([*key, OCCLUDER_STREAM]))
     return PlanItem(
         index=index,
@@ -337,9 +337,11 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
     )
 
 
-def _floor(light, rng) -> Floor:
-    """``[lighting] floor_pattern``: the pattern, tile size and colours of one clip's floor."""
-    pattern = light.floor_pattern
+def _floor(light, engine, rng) -> Floor:
+    """``[lighting] floor_pattern``: the pattern, tile size and colours of one clip's floor
+    (HSV values of linear RGB: 0.1–0.45 plain, 0.05–0.2 and 0.3–0.6 checker, 0.15–0.5 tiles;
+    floors of concrete, wood and carpet reflect 10–40 %)."""
+    pattern = light.floor_kind(engine)
     if pattern == "random":
         pattern = ("plain", *FLOOR_PATTERNS)[int(rng.integers(3))]
     tile = round(max(1, round(_uniform(rng, light.floor_tile) / FLOOR_CELL)) * FLOOR_CELL, 6)
@@ -349,10 +351,10 @@ def _floor(light, rng) -> Floor:
                            float(rng.uniform(value_lo, value_hi)))  # fmt: skip
 
     if pattern == "plain":
-        return Floor("plain", tile, (colour(0.25, 0.75),), 0.0, 0)
+        return Floor("plain", tile, (colour(0.1, 0.45),), 0.0, 0)
     if pattern == "checker":
-        return Floor("checker", tile, (colour(0.15, 0.45), colour(0.55, 0.9)), 0.0, 0)
-    return Floor("tiles", tile, (colour(0.3, 0.8),), round(float(rng.uniform(0.1, 0.35)), 6),
+        return Floor("checker", tile, (colour(0.05, 0.2), colour(0.3, 0.6)), 0.0, 0)
+    return Floor("tiles", tile, (colour(0.15, 0.5),), round(float(rng.uniform(0.1, 0.35)), 6),
                  int(rng.integers(2**31)))  # fmt: skip
 
 

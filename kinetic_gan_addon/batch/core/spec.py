@@ -439,8 +439,9 @@ class LightingSpec(_Table):
     )
     floor: bool = opt(True, _bool)
     floor_pattern: str = opt(
-        "plain", _str,
-        choices={"plain": "grey", "checker": "two colours drawn per clip",
+        "auto", _str,
+        choices={"auto": "plain for Workbench, random for EEVEE and Cycles",
+                 "plain": "grey", "checker": "two colours drawn per clip",
                  "tiles": "a colour per tile around one drawn per clip",
                  "random": "one of the three per clip"},
     )  # fmt: skip
@@ -460,6 +461,14 @@ class LightingSpec(_Table):
         + ", ".join(f"`{n}`" for n in HDRI_NAMES),
     )
     hdri_strength: tuple[float, float] = opt((0.6, 1.4), _range, lo=0.0)
+
+    def floor_kind(self, engine: str) -> str:
+        """``floor_pattern`` for ``engine``, "auto" resolved: Workbench's flat shading keeps the
+        plain grey plane; lit engines draw a floor per clip, darker than the plain grey, which
+        a sun and an HDRI light to near white behind pale clothes."""
+        if self.floor_pattern != "auto":
+            return self.floor_pattern
+        return "plain" if engine == ENGINES[0] else "random"
 
 
 @dataclass(frozen=True)
