@@ -48,6 +48,8 @@ class Stage:
         bpy.ops.wm.read_factory_settings(use_empty=True)
         self.scene = bpy.context.scene
         self._setup_render()
+        # "plain": one grey quad; else a grid of cells coloured per clip (pattern_floor)
+        self.floor_pattern = spec.lighting.floor_kind(spec.render.engine)
         self.floor = self._add_floor() if spec.lighting.floor else None
         self.body = None  # the procedural body's mesh object (kind "body")
         self.built = None
@@ -138,7 +140,7 @@ class Stage:
 
     def _add_floor(self):
         mesh = bpy.data.meshes.new("KGAN_Floor")
-        if self.spec.lighting.floor_kind(self.spec.render.engine) == "plain":
+        if self.floor_pattern == "plain":
             s = 20.0
             mesh.from_pydata([(-s, -s, 0), (s, -s, 0), (s, s, 0), (-s, s, 0)], [], [(0, 1, 2, 3)])
             mesh.materials.append(compat_render.flat_material("KGAN_Floor", FLOOR_RGBA))
@@ -366,7 +368,7 @@ class Stage:
 
     def pattern_floor(self, floor) -> None:
         """Colour the grid floor's cells with the clip's :class:`..core.plan.Floor`."""
-        if self.floor is None or self.spec.lighting.floor_kind(self.spec.render.engine) == "plain":
+        if self.floor is None or self.floor_pattern == "plain":
             return
         rgb = floor.cell_colours(self._floor_cells)
         rgba = np.concatenate([rgb, np.ones((len(rgb), 1))], 1)

@@ -315,8 +315,9 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
         sun = lo if lo == hi else float(np.random.default_rng([*key, SUN_STREAM]).uniform(lo, hi))
         lighting = dataclasses.replace(lighting, sun_temperature=round(sun, 3))
     floor = Floor()
-    if light.floor_kind(spec.render.engine) != "plain":
-        floor = _floor(light, spec.render.engine, np.random.default_rng([*key, FLOOR_STREAM]))
+    pattern = light.floor_kind(spec.render.engine)
+    if pattern != "plain":
+        floor = _floor(light, pattern, np.random.default_rng([*key, FLOOR_STREAM]))
     occluders = _occluders(spec.occluders, cameras, np.random.default_rng([*key, OCCLUDER_STREAM]))
     return PlanItem(
         index=index,
@@ -337,11 +338,11 @@ def _item(spec: Spec, class_names, codes, class_ids, index: int) -> PlanItem:
     )
 
 
-def _floor(light, engine, rng) -> Floor:
-    """``[lighting] floor_pattern``: the pattern, tile size and colours of one clip's floor
-    (HSV values of linear RGB: 0.1–0.45 plain, 0.05–0.2 and 0.3–0.6 checker, 0.15–0.5 tiles;
-    floors of concrete, wood and carpet reflect 10–40 %)."""
-    pattern = light.floor_kind(engine)
+def _floor(light, pattern: str, rng) -> Floor:
+    """The tile size and colours of one clip's floor of ``pattern`` (``[lighting]
+    floor_pattern`` for the engine; "random" picks one here). HSV values of linear RGB:
+    0.1–0.45 plain, 0.05–0.2 and 0.3–0.6 checker, 0.15–0.5 tiles (floors of concrete, wood and
+    carpet reflect 10–40 %)."""
     if pattern == "random":
         pattern = ("plain", *FLOOR_PATTERNS)[int(rng.integers(3))]
     tile = round(max(1, round(_uniform(rng, light.floor_tile) / FLOOR_CELL)) * FLOOR_CELL, 6)
