@@ -205,7 +205,6 @@ def test_sigkill_then_resume_gives_the_same_data_set(setup, reference):
     third = _run(setup, out)
     assert "1 clip(s) already finished, skipped" in third.stderr
     assert "1 clip(s) rendered" in third.stderr
-    assert (out / "manifest.jsonl").read_bytes() == (ref_out / "manifest.jsonl").read_bytes()
     assert_same_files(tree(out), tree(ref_out))  # labels, manifest, videos
     _no_partials(out)
 
