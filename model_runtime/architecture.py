@@ -130,12 +130,15 @@ class DiscBlockSpec:
     residual: str
 
 
-def discriminator_blocks(cfg: GeneratorConfig) -> list[DiscBlockSpec]:
-    """The six discriminator blocks (authors' layout; widths from ``cfg.d_widths``)."""
+def discriminator_blocks(cfg: GeneratorConfig, channels: int | None = None) -> list[DiscBlockSpec]:
+    """The six discriminator blocks (authors' layout; widths from ``cfg.d_widths``).
+
+    ``channels``: the input channels per joint when the critic is given more than the
+    generator's ``cfg.channels`` (velocities beside the frames, ``train.critic_inputs``)."""
     sizes = get_skeleton(cfg.skeleton).level_sizes()
     t = cfg.t_size
     outs = list(cfg.d_widths)
-    ins = [cfg.channels + cfg.n_classes, *outs[:-1]]
+    ins = [(channels or cfg.channels) + cfg.n_classes, *outs[:-1]]
     levels = [0, 1, 1, 2, 2, 3]
     downs = [True, False, True, False, True, False]
     t_outs = [t, t, t // 2, t // 4, t // 8, t // 16]

@@ -404,13 +404,19 @@ class Discriminator(nn.Module):
     so it is safe for the WGAN-GP gradient penalty (double backward).
     """
 
-    def __init__(self, cfg: GeneratorConfig, widths: tuple[int, ...] | None = None):
+    def __init__(
+        self,
+        cfg: GeneratorConfig,
+        widths: tuple[int, ...] | None = None,
+        in_channels: int | None = None,
+    ):
+        """``in_channels``: input channels per joint if not ``cfg.channels`` (extra features)."""
         super().__init__()
         if widths is not None:
             cfg = GeneratorConfig.from_dict({**cfg.to_dict(), "d_widths": list(widths)})
         self.cfg = cfg
         graph = Graph(cfg.skeleton)
-        specs = discriminator_blocks(cfg)
+        specs = discriminator_blocks(cfg, in_channels)
         keeps = [lv.keep for lv in graph.levels[1:]] + [None]
         self.st_gcn_networks = nn.ModuleList(
             DiscriminatorBlock(s, graph.levels[s.level].A, keeps[s.level]) for s in specs

@@ -130,7 +130,9 @@ def build_models(opts: TrainOptions, data: dict) -> tuple[nn.Module, nn.Module, 
     G = Generator(cfg)
     if opts.label_std > 0:  # the label's share of the mapping's input (TrainOptions.label_std)
         nn.init.normal_(G.label_emb.weight, std=opts.label_std)
-    return G, Discriminator(cfg), cfg.to_json()
+    # with velocities the critic reads twice the channels (.critic_inputs)
+    D = Discriminator(cfg, in_channels=2 * cfg.channels if opts.critic_velocity else None)
+    return G, D, cfg.to_json()
 
 
 def make_critic(D: nn.Module, arch: str):
@@ -192,6 +194,10 @@ class Trainer:
             self.critic_parameters(), lr=opts.lr, betas=betas, eps=opts.eps
         )
         self.critic = make_critic(self.D, opts.arch)
+        if opts.critic_velocity:
+            from .critic_inputs import VelocityCritic
+
+            self.critic = VelocityCritic(self.critic)
         if self.proj is not None:
             from .projection import ProjectedCritic
 
@@ -261,8 +267,13 @@ class Trainer:
         cf = load_carry_forward(opts.init_from)
         parts = [("G", self.G)] + ([("D", self.D)] if "d" in opts.init_parts else [])
         for key, net in parts:
+            state = cf[key]
+            if key == "D" and opts.critic_velocity:
+                from .critic_inputs import widen_critic_state
+
+                state = widen_critic_state(state, net)
             try:
-                net.load_state_dict(cf[key])
+                net.load_state_dict(state)
             except RuntimeError as e:
                 hint = " (a critic of another size: --init-parts g)" if key == "D" else ""
                 raise ValueError(f"{opts.init_from}: its {key} does not fit{hint}: {e}") from e
@@ -283,6 +294,10 @@ class Trainer:
         )  # fields added to the config since keep their defaults
         if not same or st["arch"] != self.opts.arch:
             raise ValueError(f"{path}: model configuration differs from the options given")
+        velocity = bool(json.loads(st.get("options_json", "{}")).get("critic_velocity"))
+        if velocity != self.opts.critic_velocity:
+            which = "with" if velocity else "without"
+            raise ValueError(f"{path}: a run {which} --critic-velocity; resume it the same way")
         self.G.load_state_dict(st["G"])
         self.D.load_state_dict(st["D"])
         if self.proj is not None:

@@ -55,6 +55,9 @@ class TrainOptions:
     # the motion term also matches, frame by frame, the class's mean body motion and root speed
     # (real windows are steady from their first frame to their last; .motion_term)
     motion_profiles: bool = False
+    # the critic also sees each frame's change from the frame before as extra input channels
+    # (.critic_inputs); a critic of --init-from without them is widened, scoring as before
+    critic_velocity: bool = False
 
     def __post_init__(self):
         self.widths = tuple(int(w) for w in self.widths)
@@ -88,6 +91,8 @@ class TrainOptions:
             raise ValueError(f"TrainOptions.motion_weight: expected >= 0, got {self.motion_weight}")
         if self.motion_profiles and not self.motion_weight > 0:
             raise ValueError("TrainOptions.motion_profiles needs motion_weight > 0")
+        if self.critic_velocity and self.arch != "kinetic":
+            raise ValueError("TrainOptions.critic_velocity is for arch 'kinetic'")
         if self.bone_weight < 0:
             raise ValueError(f"TrainOptions.bone_weight: expected >= 0, got {self.bone_weight}")
 
