@@ -61,7 +61,8 @@ def test_a_widened_critic_scores_as_before_and_learns_the_velocities():
     # a state of another shape is left alone, for load_state_dict to report
     other = {**plain.state_dict(), FIRST_INPUT: torch.zeros(4, 2, 1, 1)}
     assert widen_critic_state(other, wide) is other
-    assert widen_critic_state(wide.state_dict(), wide)[FIRST_INPUT] is not None
+    fitting = wide.state_dict()  # a state that fits already is returned as it is
+    assert widen_critic_state(fitting, wide) is fitting
 
 
 def test_a_run_with_critic_velocity_starts_from_a_plain_carry_and_resumes(tmp_path):
