@@ -118,11 +118,9 @@ def assert_same_files(got: dict[str, bytes], want: dict[str, bytes]) -> None:
     assert sorted(got) == sorted(want)
     differ = [n for n in got if got[n] != want[n] and n != MANIFEST]
     assert all(n.endswith(PIXELS) for n in differ), f"not pixels, yet differ: {differ}"
-    loose = []
     for name in differ:
         ok, where = _pixels_agree(got[name], want[name])
         assert ok, f"{name}: {where}"
-        loose.append(name)
     if MANIFEST in got and got[MANIFEST] != want[MANIFEST]:
 
         def rows(data):
@@ -130,7 +128,7 @@ def assert_same_files(got: dict[str, bytes], want: dict[str, bytes]) -> None:
             for line in data.decode("utf-8").splitlines():
                 row = json.loads(line)
                 for f in row.get("files", []):
-                    if f["path"] in loose:
+                    if f["path"] in differ:
                         f.pop("sha256"), f.pop("bytes")
                 out.append(row)
             return out
