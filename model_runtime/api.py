@@ -23,6 +23,7 @@ from .placement import (
     estimate_placement,
 )
 from .sampling import as_w_mean, draw_inputs
+from .symmetry import mirror_coins, mirror_raw
 from .threads import single_threaded
 
 DEFAULT_MODEL = "cmu_default.safetensors"
@@ -161,7 +162,14 @@ class LoadedGenerator:
         return np.asarray(out, np.int64)
 
     def generate(
-        self, labels, z=None, seeds=None, psi: float = 1.0, noise=None, variation: bool = True
+        self,
+        labels,
+        z=None,
+        seeds=None,
+        psi: float = 1.0,
+        noise=None,
+        variation: bool = True,
+        mirror=None,
     ) -> np.ndarray:
         """Generate motions in the model's raw output space.
 
@@ -172,6 +180,10 @@ class LoadedGenerator:
         :param psi: truncation on W (1 = none), around ``self.w_mean``.
         :param noise: 7 arrays ``(N, 1, T_l, V_l)`` (see ``noise_shapes``) to replay a pass.
         :param variation: when False and ``noise`` is None, the per-block noise is zero.
+        :param mirror: which draws come out mirrored left/right (``model_runtime.symmetry``; a
+            bone-output model only): a bool, or one per sample. None: the model's own rule; a
+            model with ``mirror_draws`` mirrors each draw by a coin of its seed (of this call's
+            random stream when ``z`` is drawn here), and none when ``z`` is given without seeds.
         :returns: ``(N, C, T, V)`` float32.
         """
         lab = self.label_indices(labels)
@@ -199,13 +211,37 @@ class LoadedGenerator:
         if not np.isfinite(psi):
             raise ValueError(f"psi: expected a finite number, got {psi}")
         shapes = self.noise_shapes()
+        drew_z = z is None
         if z is None or (noise is None and variation):
             dz, dnoise = draw_inputs(n, self.config.latent_dim, shapes, seeds=seeds, rng=self._rng)
             z = dz if z is None else z
             noise = dnoise if (noise is None and variation) else noise
         if noise is None:
             noise = [np.zeros((n, 1, t, v), np.float32) for t, v in shapes]
-        return self._impl.forward(z, lab, noise, psi=float(psi))
+        flags = self._mirror_flags(mirror, n, seeds, drew_z)
+        out = self._impl.forward(z, lab, noise, psi=float(psi))
+        return out if flags is None or not flags.any() else mirror_raw(out, self.config, flags)
+
+    def _mirror_flags(self, mirror, n: int, seeds, drew_z: bool) -> np.ndarray | None:
+        """``(N,)`` bool, or None for no mirroring (see :meth:`generate`'s ``mirror``)."""
+        if mirror is None:
+            if not self.config.mirror_draws:
+                return None
+            if seeds is not None:
+                return mirror_coins(n, seeds=seeds)
+            return mirror_coins(n, rng=self._rng) if drew_z else None
+        flags = np.asarray(mirror)
+        if flags.dtype != bool or flags.ndim > 1 or flags.size not in (1, n):
+            raise ValueError(
+                f"mirror: expected true/false or {n} of them (one per sample), got {mirror!r}"
+            )
+        flags = np.broadcast_to(flags.reshape(-1), (n,))
+        if flags.any() and self.config.output != "bones":
+            raise ValueError(
+                f"mirror: {self.path.name} is a joint-output model; only a bone-output model's "
+                f"draws can be mirrored"
+            )
+        return flags
 
     def to_joints(self, out: np.ndarray, plant: bool | None = None) -> np.ndarray:
         """``(N, C, T, V)`` raw output -> ``(N, T, V, 3)`` metres, Z up (``(C, T, V)`` -> ``(T, V, 3)``).

@@ -118,6 +118,9 @@ class GeneratorConfig:
     bone_template: list[list[float]] | None = None  # "bones": (V, 3) pose the output is added to
     root_velocity: bool = False  # "bones": the root slot's x, y are steps from the last frame
     root_clearance: bool = False  # "bones": the root slot's z is the lowest joint's height
+    # "bones": half the draws (a coin per draw, independent of its z and noise) are mirrored
+    # left/right, so the model is as symmetric as its mirror-augmented data (model_runtime.symmetry)
+    mirror_draws: bool = False
 
     def __post_init__(self):
         if not isinstance(self.skeleton, str):
@@ -164,7 +167,7 @@ class GeneratorConfig:
         self.norm_max = _norm_value("norm_max", self.norm_max)
         if (self.norm_min is None) != (self.norm_max is None):
             raise ValueError("GeneratorConfig.norm_min/norm_max: give both or neither")
-        for name in ("plant_feet", "root_velocity", "root_clearance"):
+        for name in ("plant_feet", "root_velocity", "root_clearance", "mirror_draws"):
             v = getattr(self, name)
             if isinstance(v, list | dict | str) or v not in (True, False):
                 raise ValueError(f"GeneratorConfig.{name}: expected true or false, got {v!r}")
@@ -207,6 +210,8 @@ class GeneratorConfig:
         if self.smooth_taps:
             check_taps(self.smooth_taps)
         if self.output == "joints":
+            if self.mirror_draws:
+                raise ValueError("GeneratorConfig.mirror_draws is for output 'bones'")
             return
         if self.channels != 3:
             raise ValueError(

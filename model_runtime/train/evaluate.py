@@ -150,7 +150,12 @@ def _generate_from_run(
                 g.latent_dim if hasattr(g, "latent_dim") else g.cfg.latent_dim,
                 generator=gen,
             )
-            outs.append(g(z, lab, **kw).numpy())
+            out = g(z, lab, **kw)
+            if getattr(cfg, "mirror_draws", False):  # as the exported model will (.symmetry)
+                from .mirror import Mirror
+
+                out = Mirror(cfg)(out, torch.rand(len(lab), generator=gen) < 0.5)
+            outs.append(out.numpy())
     return np.concatenate(outs), cfg
 
 

@@ -55,16 +55,25 @@ def export_generator(
     w_mean_seed: int = 0,
     plant_feet: bool = True,
     extra_smooth: int = 1,
+    mirror_draws: bool | None = None,
 ) -> Path:
     """Write the run's generator to ``dst``. A bone-output model's file asks ``to_joints`` to
     plant the feet (``plant_feet``), so every consumer gets the same cleaned motion.
 
     :param extra_smooth: an odd tap count: the output's fixed low-pass becomes the run's taps
         convolved with a binomial of that many taps (1: as trained), a wider filter in the same
-        last layer of both backends."""
+        last layer of both backends.
+    :param mirror_draws: a bone-output model mirrors half its draws (``model_runtime.symmetry``);
+        None keeps the run's setting."""
     g, cfg, step = generator_from_run(src, raw=raw)
     if cfg.output == "bones":
         cfg = dataclasses.replace(cfg, plant_feet=plant_feet)
+        if mirror_draws is not None:
+            cfg = dataclasses.replace(cfg, mirror_draws=mirror_draws)
+    elif mirror_draws:
+        raise ValueError(
+            f"{src}: --mirror-draws is for bone-output models; this one is {cfg.output!r}"
+        )
     if extra_smooth != 1:
         cfg = dataclasses.replace(cfg, smooth_taps=widened_taps(cfg.smooth_taps, extra_smooth))
     with torch.no_grad():
@@ -107,9 +116,12 @@ def main(argv=None) -> int:
                    help="bone-output models: to_joints keeps ground-contact feet still")  # fmt: skip
     p.add_argument("--extra-smooth", type=int, default=1,
                    help="widen the output low-pass by a binomial of this many taps (odd; 1: none)")  # fmt: skip
+    p.add_argument("--mirror-draws", action=argparse.BooleanOptionalAction, default=None,
+                   help="bone-output models: mirror half the draws left/right, as the "
+                        "mirror-augmented data is (default: as the run was trained)")  # fmt: skip
     args = p.parse_args(argv)
     out = export_generator(args.src, args.dst, raw=args.raw, plant_feet=args.plant_feet,
-                           extra_smooth=args.extra_smooth)  # fmt: skip
+                           extra_smooth=args.extra_smooth, mirror_draws=args.mirror_draws)  # fmt: skip
     print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
     if args.carry_forward:
         cf = write_carry_forward(args.src, args.carry_forward)

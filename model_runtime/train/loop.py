@@ -125,6 +125,7 @@ def build_models(opts: TrainOptions, data: dict) -> tuple[nn.Module, nn.Module, 
         dataset=data.get("name", ""),
         output=opts.output,
         smooth_taps=opts.smooth_taps,
+        mirror_draws=opts.mirror_draws,
         **data.get("body", {}),
     )
     G = Generator(cfg)
@@ -202,6 +203,11 @@ class Trainer:
             from .projection import ProjectedCritic
 
             self.critic = ProjectedCritic(self.critic, self.proj)
+        self.mirror = None  # mirrors half of every fake batch (TrainOptions.mirror_draws)
+        if getattr(self.model_config, "mirror_draws", False):
+            from .mirror import Mirror
+
+            self.mirror = Mirror(self.model_config, self.device)
         self.joint_rf = not _has_batchnorm(self.D)
         self.x = torch.from_numpy(self.data["x"]).to(self.device)
         self.y = torch.from_numpy(self.data["y"]).to(self.device)
@@ -335,12 +341,17 @@ class Trainer:
         idx = torch.multinomial(self.weights, self.opts.batch, replacement=True)
         return self.x[idx], self.y[idx]
 
+    def fakes(self, z: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """``G(z, y)``, with half the draws mirrored when the model mirrors its draws."""
+        fake = self.G(z, y)
+        return fake if self.mirror is None else self.mirror.random(fake)
+
     def d_step(self) -> dict[str, float]:
         real, y = self._batch()
         b = real.shape[0]
         z = torch.randn(b, self.latent, device=self.device)
         with torch.no_grad():
-            fake = self.G(z, y)
+            fake = self.fakes(z, y)
         a = torch.rand(b, 1, 1, 1, device=self.device)
         interp = torch.lerp(fake, real, a)  # a * real + (1 - a) * fake
         if self.joint_rf:
@@ -366,7 +377,7 @@ class Trainer:
         for m in frozen:
             m.requires_grad_(False)
         try:
-            fake = self.G(z, y)
+            fake = self.fakes(z, y)
             loss = -self.critic(fake, y).mean()
             rec = {"g_loss": loss.item()}
             if self.aux is not None:

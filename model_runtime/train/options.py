@@ -58,6 +58,9 @@ class TrainOptions:
     # the critic also sees each frame's change from the frame before as extra input channels
     # (.critic_inputs); a critic of --init-from without them is widened, scoring as before
     critic_velocity: bool = False
+    # "bones": half the draws are mirrored left/right (GeneratorConfig.mirror_draws), in training
+    # as in the exported model: the critic sees a distribution as symmetric as the mirrored data
+    mirror_draws: bool = False
 
     def __post_init__(self):
         self.widths = tuple(int(w) for w in self.widths)
@@ -93,6 +96,8 @@ class TrainOptions:
             raise ValueError("TrainOptions.motion_profiles needs motion_weight > 0")
         if self.critic_velocity and self.arch != "kinetic":
             raise ValueError("TrainOptions.critic_velocity is for arch 'kinetic'")
+        if self.mirror_draws and self.output != "bones":
+            raise ValueError("TrainOptions.mirror_draws is for output 'bones'")
         if self.bone_weight < 0:
             raise ValueError(f"TrainOptions.bone_weight: expected >= 0, got {self.bone_weight}")
 
