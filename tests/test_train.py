@@ -273,6 +273,41 @@ def test_aux_classifier_learns_on_real_batches_and_only_g_learns_from_its_term(t
         opts(tmp_path, aux_weight=-1.0)
 
 
+def test_aux_fake_class_learns_what_g_makes_and_widens_a_loaded_classifier(tmp_path):
+    """``--aux-fake-class``: the classifier has a "generated" output, learnt on the critic's fake
+    batches; a K-class classifier loaded with ``--init-from`` keeps its scores for the K classes
+    (the new output starts at zero weights), and a resume cannot flip the setting."""
+    from model_runtime.train.export import write_carry_forward
+
+    quiet = dict(log=lambda *_: None)
+    plain = Trainer(opts(tmp_path, aux_weight=1.0), **quiet)
+    plain.run(steps=2, progress=False)
+    carry = write_carry_forward(tmp_path / "run" / "last.pt", tmp_path / "carry.pt")
+    kw = dict(aux_weight=1.0, aux_fake_class=True, init_from=str(carry))
+    tr = Trainer(opts(tmp_path, out=str(tmp_path / "k1"), **kw), **quiet)
+    k = plain.aux.n_classes
+    assert tr.aux.net.fc.out_features == k + 1
+    x = plain.x[:6]
+    plain.aux.net.eval()
+    tr.aux.net.eval()
+    with torch.no_grad():
+        a, b = plain.aux.net(x), tr.aux.net(x)
+    assert torch.allclose(a, b[:, :k], atol=1e-6) and torch.count_nonzero(b[:, k]) == 0
+    # the fakes' cross-entropy for "generated" falls as the classifier learns them
+    losses = []
+    for _ in range(30):
+        rec = tr.d_step()
+        losses.append(rec["aux_f"])
+    assert np.mean(losses[-5:]) < np.mean(losses[:5])
+    tr.run(steps=4, progress=False)
+    with pytest.raises(ValueError, match="a run with --aux-fake-class; resume it the same way"):
+        Trainer(opts(tmp_path, out=str(tmp_path / "k1"), aux_weight=1.0), resume=True, **quiet)
+    with pytest.raises(ValueError, match="a run without --aux-fake-class"):
+        Trainer(opts(tmp_path, aux_weight=1.0, aux_fake_class=True), resume=True, **quiet)
+    with pytest.raises(ValueError, match="aux_fake_class needs aux_weight > 0"):
+        opts(tmp_path, aux_fake_class=True)
+
+
 def test_label_std_gives_the_label_its_share_of_the_mapping_input(tmp_path):
     """``--label-std``: the label embedding starts with that spread (sqrt(latent / classes) puts
     as much of the mapping's input in the label as in z), so at initialisation the mapping's

@@ -237,7 +237,8 @@ class Trainer:
         from .aux import AuxClassifier
 
         c = self.model_config
-        aux = AuxClassifier(c.n_classes, c.channels, c.skeleton, self.device, self.opts.lr, betas)
+        aux = AuxClassifier(c.n_classes, c.channels, c.skeleton, self.device, self.opts.lr, betas,
+                            fake_class=self.opts.aux_fake_class)  # fmt: skip
         if cf is not None and "aux" in cf:
             aux.load_state_dict(cf["aux"], with_optimiser=False)
         return aux
@@ -367,7 +368,9 @@ class Trainer:
         self.optD.step()
         rec = {"d_loss": loss.item(), "gp": gp.item(), "wdist": wdist.item()}
         if self.aux is not None:
-            rec["aux_d"] = self.aux.train_step(real, y)
+            rec["aux_d"] = self.aux.train_step(real, y, fake)
+            if self.aux.fake_class:  # how well it tells G's clips ("generated") apart
+                rec["aux_f"] = self.aux.last_fake_loss
         return rec
 
     def g_step(self) -> dict[str, float]:

@@ -55,6 +55,9 @@ class TrainOptions:
     # the motion term also matches, frame by frame, the class's mean body motion and root speed
     # (real windows are steady from their first frame to their last; .motion_term)
     motion_profiles: bool = False
+    # the auxiliary classifier has one more output, "generated", learnt on the critic's fake
+    # batches (.aux), so G cannot keep fooling a classifier that has stopped learning
+    aux_fake_class: bool = False
     # the critic also sees each frame's change from the frame before as extra input channels
     # (.critic_inputs); a critic of --init-from without them is widened, scoring as before
     critic_velocity: bool = False
@@ -86,6 +89,8 @@ class TrainOptions:
             raise ValueError(f"TrainOptions.d_warmup: expected >= 0, got {self.d_warmup}")
         if not self.aux_weight >= 0:
             raise ValueError(f"TrainOptions.aux_weight: expected >= 0, got {self.aux_weight}")
+        if self.aux_fake_class and not self.aux_weight > 0:
+            raise ValueError("TrainOptions.aux_fake_class needs aux_weight > 0")
         if self.aux_weight > 0 and self.arch != "kinetic":
             raise ValueError("TrainOptions.aux_weight is for arch 'kinetic'")
         if not self.label_std >= 0:
