@@ -61,13 +61,10 @@ class AuxClassifier:
             fake_loss = F.cross_entropy(logits[b:], gen)
             self.last_fake_loss = fake_loss.item()
             total = loss + fake_loss
-            self.opt.zero_grad(set_to_none=True)
-            total.backward()
-            self.opt.step()
-            return loss.item()
-        loss = F.cross_entropy(self.net(real), labels)
+        else:
+            loss = total = F.cross_entropy(self.net(real), labels)
         self.opt.zero_grad(set_to_none=True)
-        loss.backward()
+        total.backward()
         self.opt.step()
         return loss.item()
 
