@@ -72,15 +72,15 @@ def class_index(generator, class_name: str) -> int:
 def plausibility_warnings(
     joints: np.ndarray, seeds: list[int], psi: float, first_frame: int = 1
 ) -> list[str]:
-    """A message per generated clip ``(N, T, V, 3)`` whose joints fly implausibly far from the
-    pelvis; frames are numbered from ``first_frame`` (the scene frame of the first key)."""
+    """A message per generated clip ``(N, T, V, 3)`` that looks broken (``model_runtime.check``:
+    joints implausibly far from the pelvis, or a pelvis sunk to the floor); frames are numbered
+    from ``first_frame`` (the scene frame of the first key)."""
     out = []
-    for i, r in enumerate(model_runtime.reach(joints)):
-        if r.implausible:
+    for i, p in enumerate(model_runtime.check(joints)):
+        if p.implausible:
             out.append(
-                f"Seed {seeds[i]} looks broken: a joint gets {r.metres:.1f} m from the pelvis at "
-                f"frame {first_frame + r.frame} (people reach about 1.1 m). Try another seed"
-                + (f" or a lower psi than {psi:.2f}" if psi > 0.5 else "")
+                f"Seed {seeds[i]} looks broken: {'; '.join(p.problems(first_frame))}. "
+                "Try another seed" + (f" or a lower psi than {psi:.2f}" if psi > 0.5 else "")
             )
     return out
 

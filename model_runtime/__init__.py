@@ -14,7 +14,7 @@ from .atomic import PARTIAL, atomic_write, temp_path
 from .classes import action_ids
 from .compose import MAX_FRAMES, Sequence, compose
 from .data.ntu_skeleton import body_from_xyz, camera_to_pixels, format_skeleton
-from .quality import reach
+from .quality import check, reach
 from .request import DEFAULT_PSI, MotionRequest, check_frames, class_index, make_motion
 from .threads import single_threaded
 
@@ -30,6 +30,7 @@ __all__ = [
     "atomic_write",
     "body_from_xyz",
     "camera_to_pixels",
+    "check",
     "check_frames",
     "class_index",
     "compose",

@@ -13,9 +13,10 @@ a batch spec is the same motion:
 - the motion is :func:`~model_runtime.compose.compose` at the model's frame rate (for a length
   up to the model's T, exactly ``to_joints(generate(seed))``), then resampled linearly to the
   requested frame rate: ``frames`` counts frames at ``fps``;
-- a motion with a joint implausibly far from the pelvis (``quality.reach``) is drawn again with
-  seed ``seed + k * REDRAW_STRIDE`` (k = 1 … ``MAX_REDRAWS``) unless ``redraw`` is off; after the
-  last try the least implausible draw is kept.
+- an implausible motion (``quality.check``: a joint implausibly far from the pelvis, or the
+  pelvis sunk to the floor) is drawn again with seed ``seed + k * REDRAW_STRIDE``
+  (k = 1 … ``MAX_REDRAWS``) unless ``redraw`` is off; after the last try the least implausible
+  draw is kept.
 """
 
 from __future__ import annotations
@@ -123,8 +124,9 @@ class MotionRequest:
 @dataclass
 class Motion:
     """``joints (T, V, 3)`` metres at ``fps``, ``labels (T,)`` class indices, ``bounds`` per
-    segment, the ``seed`` that made it, how many implausible draws came before (``redraws``) and
-    its largest joint distance from the pelvis (``reach``, metres)."""
+    segment, the ``seed`` that made it, how many implausible draws came before (``redraws``),
+    its largest joint distance from the pelvis (``reach``) and the pelvis's lowest height above
+    the lowest joint (``sink``)."""
 
     joints: np.ndarray
     labels: np.ndarray
@@ -133,6 +135,11 @@ class Motion:
     seed: int
     redraws: int
     reach: quality.Reach
+    sink: quality.Sink
+
+    @property
+    def plausibility(self) -> quality.Plausibility:
+        return quality.Plausibility(self.reach, self.sink)
 
 
 def _draw(g, req: MotionRequest, seed: int, fps: float) -> Motion:
@@ -148,9 +155,9 @@ def _draw(g, req: MotionRequest, seed: int, fps: float) -> Motion:
     seq = compose(g, segs, seed=seed, psi=req.psi, variation=req.variation)
     joints = resample(seq.joints, src, fps, int(ends[-1])).astype(np.float32)
     labels = np.repeat([c for c, _ in segs], [n for _, n in req.segments]).astype(np.int64)
-    (reach,) = quality.reach(joints[None])
+    (p,) = quality.check(joints[None])
     bounds = [(int(a), int(b)) for a, b in zip(starts_dst, ends)]
-    return Motion(joints, labels, bounds, fps, seed, 0, reach)
+    return Motion(joints, labels, bounds, fps, seed, 0, p.reach, p.sink)
 
 
 def make_motion(g, req: MotionRequest) -> Motion:
@@ -160,8 +167,8 @@ def make_motion(g, req: MotionRequest) -> Motion:
     for k in range(MAX_REDRAWS + 1 if req.redraw else 1):
         m = _draw(g, req, req.seed + k * REDRAW_STRIDE, fps)
         m.redraws = k
-        if not m.reach.implausible:
+        if not m.plausibility.implausible:
             return m
-        if best is None or m.reach.metres < best.reach.metres:
+        if best is None or m.plausibility.badness < best.plausibility.badness:
             best = m
     return best

@@ -99,3 +99,17 @@ def random_bones_generator(path: Path, class_names, seed: int = 0, **config) -> 
     )
     cfg = config_mod.GeneratorConfig(**{**base, **config})
     return Path(checkpoint.save_checkpoint(path, random_params(cfg, seed), cfg))
+
+
+def tiny_trainer_setup(tmp_path):
+    """Random smooth joint windows of two classes and the options of a tiny, fast trainer."""
+    rng = np.random.default_rng(0)
+    x = np.cumsum(rng.normal(0, 0.02, (24, 3, 16, 25)), axis=2).astype(np.float32)
+    data = {
+        "x": np.clip(x, -1, 1), "y": np.arange(24) % 2, "class_names": ["a", "b"],
+        "norm_min": -1.0, "norm_max": 1.0, "fps": 30.0, "name": "tiny",
+    }  # fmt: skip
+    kw = dict(out=str(tmp_path), steps=10, n_critic=2, threads=1, widths=(16, 8, 8, 8, 8),
+              d_widths=(4, 4, 8, 8, 8, 8), latent_dim=16, ckpt_every=0, sample_every=0,
+              log_every=1)  # fmt: skip
+    return data, kw

@@ -220,7 +220,9 @@ def test_implausible_motion_is_kept_with_a_warning(addon, tmp_path):
     rig = reference(bpy)
     s = bpy.context.scene.kinetic_gan
     assert bpy.ops.kinetic_gan.generate_action() == {"FINISHED"}
-    assert "looks broken" not in s.last_report  # the tiny model stays inside a 0.8 m box
+    # the tiny model stays inside a 0.8 m box (a random point cloud, whose pelvis may well be
+    # as low as its lowest joint: quality.sink, not the point here)
+    assert "m from the pelvis" not in s.last_report
     # the same weights spread over a 10 m box: joints fly metres from the pelvis
     s.model_path = str(tiny_model(tmp_path / "wild.safetensors", (-5, -5, -5), (5, 5, 5)))
     s.variants = 2
@@ -228,3 +230,4 @@ def test_implausible_motion_is_kept_with_a_warning(addon, tmp_path):
     assert rig.animation_data.action.name.startswith(f"KGAN_walk_s{s.seed}")  # still written
     assert s.last_report.count("looks broken") == 2
     assert f"Seed {s.seed} looks broken" in s.last_report and f"Seed {s.seed + 1}" in s.last_report
+    assert s.last_report.count("m from the pelvis at frame") == 2

@@ -109,7 +109,9 @@ def test_full_run_outputs(reference):
         j3 = np.load(clip / "joints3d.npy")
         reach = np.linalg.norm(j3 - j3[:, :1], axis=-1).max()
         assert labels["plausibility"]["max_reach_m"] == pytest.approx(reach, abs=1e-4)
-        assert labels["plausibility"]["implausible"] == (reach > 1.5)
+        pelvis = (j3[:, 0, 2] - j3[..., 2].min(axis=1)).min()
+        assert labels["plausibility"]["min_pelvis_m"] == pytest.approx(pelvis, abs=1e-4)
+        assert labels["plausibility"]["implausible"] == (reach > 1.5 or pelvis < 0.2)
         k = labels["plausibility"]["redraws"]  # the spec's default: implausible = "redraw"
         assert labels["plausibility"]["motion_seed"] == 7 + k * 1_000_000_007
         assert len(labels["cameras"]) == 2

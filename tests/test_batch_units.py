@@ -438,16 +438,15 @@ def test_demo_spec_fits_the_bundled_model():
 
 
 def test_implausible_draws_are_redrawn_deterministically(tmp_path):
-    from model_support import random_generator
+    from model_support import random_bones_generator
 
     from kinetic_gan_addon.batch.core import motion
     from kinetic_gan_addon.deps import model_runtime, submodule
 
     quality = submodule("model_runtime.quality")
     request = submodule("model_runtime.request")
-    # random weights in a 1.4 m box: some draws fling a joint past the plausible reach
-    path = random_generator(tmp_path / "wild.safetensors", ["walk", "jump"], (16, 16, 8, 8, 8),
-                            [-0.7, -0.7, 0.0], [0.7, 0.7, 1.8])  # fmt: skip
+    # a random bone-output body: some of its draws sink onto the floor (quality.sink)
+    path = random_bones_generator(tmp_path / "wild.safetensors", ["walk", "jump"], seed=2)
     g = model_runtime.load_generator(path, backend="numpy")
     info = motion.ModelInfo(list(g.classes), float(g.config.fps), int(g.config.t_size), "m", "h")
     walk = 0

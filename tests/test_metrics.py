@@ -188,7 +188,7 @@ def test_registry_runs_every_metric_with_a_classifier_stand_in():
     res = calc_metrics(names, ctx)
     for key in ("mmd_a", "mmd_s", "mmd_a_authors", "fid", "accuracy", "diversity",
                 "multimodality", "bone_cv_pct", "foot_skate", "hip_width", "hip_width_err_pct",
-                "broken_pct", "accel", "accel_ratio", "penetration", "root_speed_ratio/0",
+                "broken_pct", "sunk_pct", "sunk_pct_real", "accel", "accel_ratio", "penetration", "root_speed_ratio/0",
                 "profile_dev", "profile_dev_real"):  # fmt: skip
         assert np.isfinite(res[key]), key
     with pytest.raises(ValueError, match="unknown metric"):

@@ -2,7 +2,6 @@
 
 import math
 
-import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
@@ -67,17 +66,12 @@ def test_a_class_without_real_windows_is_named():
 
 
 def test_the_trainer_logs_the_term(tmp_path):
+    from model_support import tiny_trainer_setup
+
     from model_runtime.train import Trainer, TrainOptions
 
-    rng = np.random.default_rng(0)
-    x = np.cumsum(rng.normal(0, 0.02, (24, 3, 16, 25)), axis=2).astype(np.float32)
-    data = {
-        "x": np.clip(x, -1, 1), "y": np.arange(24) % 2, "class_names": ["a", "b"],
-        "norm_min": -1.0, "norm_max": 1.0, "fps": 30.0, "name": "tiny",
-    }  # fmt: skip
-    opts = TrainOptions(out=str(tmp_path), steps=10, batch=4, n_critic=2, threads=1,
-                        widths=(16, 8, 8, 8, 8), d_widths=(4, 4, 8, 8, 8, 8), latent_dim=16,
-                        ckpt_every=0, sample_every=0, log_every=1, motion_weight=1.0)  # fmt: skip
+    data, kw = tiny_trainer_setup(tmp_path)
+    opts = TrainOptions(**kw, batch=4, motion_weight=1.0)
     tr = Trainer(opts, data=data, log=lambda *a: None)
     rec = tr.g_step()
     assert rec["motion"] > 0 and math.isfinite(rec["motion"])
@@ -130,3 +124,57 @@ def test_profiles_need_the_motion_term():
     with pytest.raises(ValueError, match="motion_profiles needs motion_weight"):
         TrainOptions(motion_profiles=True)
     assert TrainOptions(motion_profiles=True, motion_weight=0.5).motion_profiles
+
+
+def _travelling(n=60, classes=3, t=16, v=5, seed=7):
+    """Windows whose root steps are steady within a window and differ between windows of a
+    class: window i travels at ``speed_i`` (spread 50 % of the class mean) forward or back."""
+    g = torch.Generator().manual_seed(seed)
+    x, y = _windows(n, classes, t, v, seed)
+    speed = (y.float() + 1.0) * (1.0 + 0.5 * torch.randn(n, generator=g)).abs()
+    sign = torch.where(torch.rand(n, generator=g) < 0.5, -1.0, 1.0)
+    x[:, 0, :, 0] = 0.0
+    x[:, 1, :, 0] = (speed * sign)[:, None]
+    return x, y, speed
+
+
+def test_spread_sees_a_class_that_always_travels_the_same_distance():
+    x, y, speed = _travelling()
+    root = dict(root_mean=[0.0, 0.0, 0.9], root_scale=[0.1, 0.1, 0.3])
+    plain = MotionStatsTerm(x, y, 3, **root)
+    spread = MotionStatsTerm(x, y, 3, **root, spread=True)
+    assert spread(x, y).item() < 1e-10
+    assert [tuple(a.shape) for a in spread.moments(x)][-2:] == [(60, 1), (60, 3)]
+    same = x.clone()  # every window travels its class's mean speed, in its own direction
+    for c in range(3):
+        same[y == c, 1, :, 0] = speed[y == c].mean() * x[y == c, 1, :1, 0].sign()
+    assert plain(same, y).item() < 1e-8  # means unchanged: the plain term cannot tell
+    assert spread(same, y).item() > 0.01
+    with pytest.raises(ValueError, match="root-velocity"):
+        MotionStatsTerm(x, y, 3, spread=True)
+
+
+def test_spread_needs_the_motion_term_and_a_root_velocity():
+    from model_runtime.train import TrainOptions
+
+    with pytest.raises(ValueError, match="motion_spread needs"):
+        TrainOptions(motion_spread=True, motion_weight=1.0)
+    assert TrainOptions(motion_spread=True, motion_weight=1.0, root_velocity=True,
+                        output="bones").motion_spread  # fmt: skip
+
+
+def test_spread_sees_a_class_that_travels_the_wrong_way():
+    x, y, _ = _travelling()
+    x[:, 1, :, 0] = x[:, 1, :, 0].abs()  # every window travels forward
+    term = MotionStatsTerm(x, y, 3, root_mean=[0.0, 0.0, 0.9], root_scale=[0.1, 0.1, 0.3],
+                           spread=True)  # fmt: skip
+    back = x.clone()
+    back[:, 1, :, 0] *= -1.0  # the same speeds and squares, backwards
+    assert term(x, y).item() < 1e-10
+    # only the signed mean differs, by twice the class's mean travel in units of its RMS travel,
+    # on D_y: 1 of the 3 channels of 1 of the 6 parts
+    d = 0.1 * x[:, 1, 1:, 0].sum(1)  # metres
+    ratio = torch.stack([d[y == c].mean() / d[y == c].pow(2).mean().sqrt() for c in range(3)])
+    expected = (4 * ratio**2).mean().item() / 3 / 6
+    assert term(back, y).item() == pytest.approx(expected, rel=0.03)
+    assert 0.5 < ratio.min() < 1.0  # the windows of a class travel different distances

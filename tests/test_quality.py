@@ -36,3 +36,43 @@ def test_a_thrown_limb_is_found(real):
     assert implausible(np.stack([clip, broken]), max_reach=10.0) == []
     with pytest.raises(ValueError, match=r"expected \(N, T, V, 3\)"):
         reach(clip[..., :2])
+
+
+def _sunk(clip, frame=20):
+    """``clip`` whose body sinks from frame ``frame`` on: every joint below the pelvis pressed
+    down to 5 cm under it, as legs splayed flat on the floor (no bone length kept)."""
+    out = clip.copy()
+    pz = out[frame:, 0:1, 2]
+    out[frame:, :, 2] = np.maximum(out[frame:, :, 2], pz - 0.05)
+    return out
+
+
+def test_a_body_sunk_onto_the_floor_is_found(real):
+    from model_runtime.quality import MIN_PELVIS_M, check, sink
+
+    clips = [c[:64] for c in real]
+    for s in sink(np.stack(clips)):
+        assert s.metres > 0.5 and not s.implausible  # jump, dance, climb, walk stand on legs
+    bad = _sunk(clips[3])
+    (s,) = sink(bad)
+    assert s.metres == pytest.approx(0.05, abs=1e-9) and s.frame >= 20 and s.implausible
+    assert implausible(np.stack([clips[3], bad])) == [1]
+    assert implausible(np.stack([clips[3], bad]), min_pelvis=0.0) == []
+    (p,) = check(bad)
+    assert p.implausible and not p.reach.implausible
+    assert p.badness == pytest.approx(MIN_PELVIS_M - 0.05)
+    (text,) = p.problems(first_frame=1)
+    assert "pelvis sinks to 0.05 m" in text and f"frame {1 + s.frame}" in text
+    (ok,) = check(clips[3])
+    assert not ok.implausible and ok.badness == 0.0 and ok.problems() == []
+    # translation-invariant: the same body 3 m up (or on a floor below z = 0) is the same clip
+    assert sink(bad + [0.0, 0.0, 3.0])[0].metres == pytest.approx(s.metres)
+
+
+def test_the_sunk_rate_metric(real):
+    from model_runtime.train.metrics.kinematics import sunk_rate
+
+    clips = np.stack([c[:64] for c in real])
+    assert sunk_rate(clips) == 0.0
+    assert sunk_rate(np.stack([clips[0], _sunk(clips[1])])) == 0.5
+    assert sunk_rate(clips, min_height=5.0) == 1.0

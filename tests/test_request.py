@@ -8,6 +8,7 @@ from model_support import random_bones_generator
 from model_runtime import compose, load_generator
 from model_runtime.request import (
     DEFAULT_PSI,
+    REDRAW_STRIDE,
     MotionRequest,
     class_index,
     make_motion,
@@ -75,3 +76,23 @@ def test_frames_count_at_the_requested_rate_and_labels_follow_the_bounds(g):
     src = compose(g, [(0, first), (1, total - first)], seed=1, psi=req.psi)
     again = resample(src.joints, 30.0, 24.0, 72)
     assert np.abs(m.joints - again).max() < 1e-5
+
+
+def test_a_sunk_draw_of_the_bundled_model_is_drawn_again():
+    """The bundled model sometimes sinks a swordplay body onto the floor, legs splayed flat
+    (``quality.sink``); the one motion request draws such a motion again."""
+    from model_runtime import quality
+
+    g = load_generator("default", backend="numpy")
+    req = lambda s, redraw: MotionRequest.single("swordplay", 32, seed=s, psi=1.0, redraw=redraw)  # noqa: E731
+    raw = {s: make_motion(g, req(s, False)) for s in range(30)}
+    sunk = [s for s, m in raw.items() if m.sink.implausible]
+    if not sunk:
+        pytest.skip("the bundled model sinks none of 30 swordplay draws")
+    for s in sunk[:3]:
+        assert raw[s].redraws == 0 and raw[s].plausibility.implausible
+        m = make_motion(g, req(s, True))
+        assert m.redraws >= 1 and m.seed == s + m.redraws * REDRAW_STRIDE
+        assert not m.plausibility.implausible and m.sink.metres >= quality.MIN_PELVIS_M
+    fine = next(s for s, m in raw.items() if not m.plausibility.implausible)
+    assert make_motion(g, req(fine, True)).redraws == 0

@@ -49,6 +49,7 @@ COLUMNS = [
     ("hip_width", "Hip width m", "{:.3f}"),
     ("hip_width_err_pct", "Hip err %", "{:.1f}"),
     ("broken_pct", "Broken %", "{:.1f}"),
+    ("sunk_pct", "Sunk %", "{:.1f}"),
     ("penetration", "Penetration m", "{:.4f}"),
     ("root_speed_ratio_worst", "Root speed / real (worst class)", "{:.2f}"),
     ("profile_dev", "Profile dev.", "{:.3f}"),

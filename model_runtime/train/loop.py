@@ -10,7 +10,9 @@ both off by default: ``projection`` adds a class projection term to the critic's
 (:mod:`.projection`), ``aux_weight > 0`` an auxiliary classifier's cross-entropy to ``L_G``
 (:mod:`.aux`; logged as ``aux_g``, the classifier's own loss on real batches as ``aux_d``), and
 ``motion_weight > 0`` per-class motion statistics matched to the real windows'
-(:mod:`.motion_term`; logged as ``motion``).
+(:mod:`.motion_term`; logged as ``motion``), ``path_mmd_weight > 0`` a class-conditional MMD of
+the root's path (:mod:`.path_mmd`; ``path``) and ``sink_weight > 0`` a floor under the pelvis's
+height per class (:mod:`.sink_term`; ``sink``).
 
 Speed (same maths as the authors' loop, less work):
 - the fake batch for a D step is generated under ``no_grad`` (the authors back-propagate the D
@@ -44,7 +46,20 @@ from ..skeletons import skeleton_for_joints
 from .options import TrainOptions
 from .state import load_carry_forward, load_train_state, save_carry_forward, save_train_state
 
-NON_FINITE = "non-finite loss"  # Trainer.run's reason when a loss became NaN or inf
+NON_FINITE = "non-finite loss"
+# the losses the progress line shows, when the step has them
+PROGRESS_KEYS = (
+    "d_loss",
+    "g_loss",
+    "wdist",
+    "gp",
+    "bone",
+    "aux_d",
+    "aux_g",
+    "motion",
+    "path",
+    "sink",
+)  # Trainer.run's reason when a loss became NaN or inf
 
 
 def pick_device(name: str) -> torch.device:
@@ -216,6 +231,8 @@ class Trainer:
         self.weights = torch.from_numpy(w / w.sum()).to(self.device)
         self.bone_term = self._bone_term() if opts.bone_weight > 0 else None
         self.motion_term = self._motion_term() if opts.motion_weight > 0 else None
+        self.path_term = self._path_term() if opts.path_mmd_weight > 0 else None
+        self.sink_term = self._sink_term() if opts.sink_weight > 0 else None
         self.step = 0
         self.g_steps = 0
         self._elapsed_before = 0.0
@@ -264,8 +281,22 @@ class Trainer:
         return MotionStatsTerm(
             self.x, self.y, len(self.data["class_names"]),
             body["root_mean"] if velocity else None, body["root_scale"] if velocity else None,
-            profiles=self.opts.motion_profiles,
+            profiles=self.opts.motion_profiles, spread=self.opts.motion_spread,
         )  # fmt: skip
+
+    def _path_term(self):
+        from .path_mmd import PathMMDTerm
+
+        body = self.data["body"]
+        return PathMMDTerm(self.x, self.y, len(self.data["class_names"]), body["root_mean"],
+                           body["root_scale"])  # fmt: skip
+
+    def _sink_term(self):
+        from .sink_term import SinkTerm
+
+        parents = skeleton_for_joints(self.x.shape[3]).parents
+        return SinkTerm(self.x, self.y, len(self.data["class_names"]), parents,
+                        self.data["body"]["bone_lengths"])  # fmt: skip
 
     # -- state --------------------------------------------------------------------------------
 
@@ -387,14 +418,10 @@ class Trainer:
                 ce = self.aux.generator_loss(fake, y)
                 rec["aux_g"] = ce.item()
                 loss = loss + self.opts.aux_weight * ce
-            if self.bone_term is not None:
-                bone = self.bone_term(fake)
-                rec["bone"] = bone.item()
-                loss = loss + self.opts.bone_weight * bone
-            if self.motion_term is not None:
-                motion = self.motion_term(fake, y)
-                rec["motion"] = motion.item()
-                loss = loss + self.opts.motion_weight * motion
+            for key, term, weight in self._g_terms():
+                value = term(fake, y)
+                rec[key] = value.item()
+                loss = loss + weight * value
             self.optG.zero_grad(set_to_none=True)
             loss.backward()
             self.optG.step()
@@ -405,6 +432,17 @@ class Trainer:
             self._update_ema()
         self.g_steps += 1
         return rec
+
+    def _g_terms(self) -> list:
+        """``(log key, term(fake, y), weight)`` of every optional term of ``L_G`` in use."""
+        o = self.opts
+        terms = [
+            ("bone", self.bone_term and (lambda f, y: self.bone_term(f)), o.bone_weight),
+            ("motion", self.motion_term, o.motion_weight),
+            ("path", self.path_term, o.path_mmd_weight),
+            ("sink", self.sink_term, o.sink_weight),
+        ]
+        return [(k, t, w) for k, t, w in terms if t is not None]
 
     @torch.no_grad()
     def _update_ema(self) -> None:
@@ -535,11 +573,7 @@ class _Progress:
         frac = step / max(self.total, 1)
         eta = (self.total - step) / rate if rate > 0 else math.inf
         bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-        losses = " ".join(
-            f"{k} {rec[k]:+.3f}"
-            for k in ("d_loss", "g_loss", "wdist", "gp", "bone", "aux_d", "aux_g", "motion")
-            if k in rec
-        )
+        losses = " ".join(f"{k} {rec[k]:+.3f}" for k in PROGRESS_KEYS if k in rec)
         msg = f"[{bar}] {step}/{self.total} {rate:.2f} it/s eta {eta / 60:.1f} min {losses}"
         if self.tty:
             sys.stderr.write("\r" + msg)

@@ -55,6 +55,15 @@ class TrainOptions:
     # the motion term also matches, frame by frame, the class's mean body motion and root speed
     # (real windows are steady from their first frame to their last; .motion_term)
     motion_profiles: bool = False
+    # the motion term also matches second moments of each class's root travel over a window
+    # (mean speed squared, net displacement squared): the spread of a class, not only its mean
+    motion_spread: bool = False
+    # weight of a class-conditional MMD of the root's path against real windows in L_G
+    # (.path_mmd; a root-velocity bone output; 0 = off)
+    path_mmd_weight: float = 0.0
+    # weight of the floor term in L_G (.sink_term: a draw's pelvis may not sink lower above its
+    # lowest joint than its class's real windows do; a bone output; 0 = off)
+    sink_weight: float = 0.0
     # the auxiliary classifier has one more output, "generated", learnt on the critic's fake
     # batches (.aux), so G cannot keep fooling a classifier that has stopped learning
     aux_fake_class: bool = False
@@ -99,6 +108,18 @@ class TrainOptions:
             raise ValueError(f"TrainOptions.motion_weight: expected >= 0, got {self.motion_weight}")
         if self.motion_profiles and not self.motion_weight > 0:
             raise ValueError("TrainOptions.motion_profiles needs motion_weight > 0")
+        if self.motion_spread and not (self.motion_weight > 0 and self.root_velocity):
+            raise ValueError("TrainOptions.motion_spread needs motion_weight > 0 and root_velocity")
+        if not self.path_mmd_weight >= 0:
+            raise ValueError(
+                f"TrainOptions.path_mmd_weight: expected >= 0, got {self.path_mmd_weight}"
+            )
+        if self.path_mmd_weight > 0 and not self.root_velocity:
+            raise ValueError("TrainOptions.path_mmd_weight needs root_velocity (a bone output)")
+        if not self.sink_weight >= 0:
+            raise ValueError(f"TrainOptions.sink_weight: expected >= 0, got {self.sink_weight}")
+        if self.sink_weight > 0 and self.output != "bones":
+            raise ValueError("TrainOptions.sink_weight is for output 'bones'")
         if self.critic_velocity and self.arch != "kinetic":
             raise ValueError("TrainOptions.critic_velocity is for arch 'kinetic'")
         if self.mirror_draws and self.output != "bones":

@@ -200,12 +200,15 @@ def write_clip_data(
     w, h = spec.render.resolution
     names = []
     lab = labels(item, spec, info, views, character, engine)
-    (reach,) = model_runtime.reach(joints)
+    (p,) = model_runtime.check(joints)
     lab["plausibility"] = {
-        "max_reach_m": round(reach.metres, 4),  # farthest joint from the pelvis (SpineBase)
-        "frame": reach.frame,
-        "joint": reach.joint,
-        "implausible": reach.implausible,
+        "max_reach_m": round(p.reach.metres, 4),  # farthest joint from the pelvis (SpineBase)
+        "frame": p.reach.frame,
+        "joint": p.reach.joint,
+        # the pelvis's lowest height above its frame's lowest joint, and where
+        "min_pelvis_m": round(p.sink.metres, 4),
+        "pelvis_frame": p.sink.frame,
+        "implausible": p.implausible,
         "redraws": drawn.redraws if drawn is not None else 0,
         "motion_seed": drawn.motion_seed if drawn is not None else item.seed,
     }

@@ -11,7 +11,9 @@
 - Mean acceleration: ``|x[t+1] - 2 x[t] + x[t-1]| * fps^2`` averaged over joints and frames of
   a clip, then the median over clips (m/s^2): jitter at the frame rate shows up here.
 - Hip width: the median LeftHip-RightHip distance (m); broken draws: the share of clips with a
-  joint farther than ``BROKEN_REACH_M`` from the pelvis; ground penetration: the mean depth
+  joint farther than ``BROKEN_REACH_M`` from the pelvis; sunk draws: the share whose pelvis
+  gets lower than ``quality.MIN_PELVIS_M`` above its frame's lowest joint (legs splayed flat on
+  the floor, which keeps every bone's length and every joint near the pelvis); ground penetration: the mean depth
   (m) of each frame's lowest joint under the floor (0 where it is above); root speed: the mean
   horizontal speed (m/s) of the root, per clip.
 - Motion profile deviation: per class, the mean joint speed at each frame step of the window
@@ -33,6 +35,7 @@ __all__ = [
     "mean_acceleration",
     "hip_width",
     "broken_rate",
+    "sunk_rate",
     "ground_penetration",
     "root_speed",
     "motion_profile_deviation",
@@ -96,6 +99,16 @@ def broken_rate(joints: np.ndarray, root: int = 0, reach: float = BROKEN_REACH_M
     j = np.asarray(joints, dtype=np.float64)
     far = np.linalg.norm(j - j[:, :, root : root + 1], axis=-1).max(axis=(1, 2))
     return float((far > reach).mean())
+
+
+def sunk_rate(joints: np.ndarray, root: int = 0, min_height: float | None = None) -> float:
+    """Share of clips whose root (pelvis) sinks, in some frame, lower than ``min_height`` metres
+    (default ``quality.MIN_PELVIS_M``) above that frame's lowest joint: a body on the floor."""
+    from ...quality import MIN_PELVIS_M
+
+    j = np.asarray(joints, dtype=np.float64)
+    low = (j[:, :, root, 2] - j[..., 2].min(axis=2)).min(axis=1)
+    return float((low < (MIN_PELVIS_M if min_height is None else min_height)).mean())
 
 
 def ground_penetration(joints: np.ndarray) -> float:

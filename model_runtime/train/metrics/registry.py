@@ -160,7 +160,7 @@ def _feet(ctx: EvalContext) -> list[int]:
 @register_metric
 def kinematics(ctx: EvalContext) -> dict:
     """Body validity and motion against the reference (real) clips: hip width and its error,
-    broken draws, mean acceleration, foot skating and ground penetration with their ratios to
+    broken and sunk draws (the reference's sunk share too), mean acceleration, foot skating and ground penetration with their ratios to
     the reference, how steady the motion is over the window (the motion profile deviation, and
     the reference's), and per class the root speed against the reference's."""
     names = get_skeleton(ctx.skeleton).joint_names
@@ -172,6 +172,8 @@ def kinematics(ctx: EvalContext) -> dict:
         real = _kin.hip_width(r, *hips)
         out["hip_width_err_pct"] = 100.0 * abs(out["hip_width"] - real) / real
     out["broken_pct"] = 100.0 * _kin.broken_rate(j)
+    out["sunk_pct"] = 100.0 * _kin.sunk_rate(j)
+    out["sunk_pct_real"] = 100.0 * _kin.sunk_rate(r)
     out["accel"] = _kin.mean_acceleration(j, ctx.fps)
     out["accel_ratio"] = out["accel"] / max(_kin.mean_acceleration(r, ctx.fps), 1e-9)
     feet = _feet(ctx)

@@ -1,0 +1,90 @@
+"""The class-conditional MMD of the root's path (model_runtime.train.path_mmd)."""
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from model_runtime.train.path_mmd import PathMMDTerm, root_path  # noqa: E402
+
+ROOT = dict(root_mean=[0.0, 0.0, 0.5], root_scale=[0.1, 0.1, 0.2])
+
+
+def _windows(n=240, classes=3, t=16, v=4, seed=0):
+    """Bone-space windows whose root travels at a steady speed per window, spread 50 % within a
+    class, forward or back; class k travels (k + 1) times as far as class 0."""
+    g = torch.Generator().manual_seed(seed)
+    y = torch.arange(n) % classes
+    x = 0.1 * torch.randn(n, 3, t, v, generator=g)
+    speed = (y.float() + 1.0) * (1.0 + 0.5 * torch.randn(n, generator=g))
+    x[:, 0, :, 0] = 0.2 * torch.randn(n, 1, generator=g)
+    x[:, 1, :, 0] = speed[:, None]
+    x[:, 2, :, 0] = 0.1 * torch.randn(n, 1, generator=g)
+    return x, y
+
+
+def test_root_path_is_the_cumulative_step_in_metres():
+    x, _ = _windows(n=6)
+    p = root_path(x, torch.tensor(ROOT["root_mean"]), torch.tensor(ROOT["root_scale"]))
+    p = p.reshape(6, 3, 16)
+    assert torch.all(p[:, :2, 0] == 0)
+    np.testing.assert_allclose(p[:, 1, -1], 0.1 * x[:, 1, 1:, 0].sum(1), rtol=1e-5)
+    np.testing.assert_allclose(p[:, 2], 0.5 + 0.2 * x[:, 2, :, 0], rtol=1e-5)
+
+
+def test_real_windows_score_near_0_and_a_collapsed_class_does_not():
+    x, y = _windows()
+    term = PathMMDTerm(x, y, 3, generator=torch.Generator().manual_seed(1), **ROOT)
+    held, hy = _windows(n=96, seed=2)  # more windows of the same distribution
+    real = np.mean([term(held, hy).item() for _ in range(20)])
+    collapsed = held.clone()  # every window of a class travels its class's mean path
+    for c in range(3):
+        collapsed[hy == c, :3, :, 0] = held[hy == c, :3, :, 0].mean(0)
+    fake = np.mean([term(collapsed, hy).item() for _ in range(20)])
+    assert abs(real) < 0.03 and fake > 0.4
+
+
+def test_its_gradient_spreads_a_collapsed_class():
+    x, y = _windows()
+    term = PathMMDTerm(x, y, 3, generator=torch.Generator().manual_seed(3), **ROOT)
+    start = x[:96].clone()
+    for c in range(3):
+        start[y[:96] == c, :3, :, 0] = x[:96][y[:96] == c, :3, :, 0].mean(0)
+    start += 0.01 * torch.randn(start.shape, generator=torch.Generator().manual_seed(4))
+    fake = start.clone().requires_grad_(True)
+    opt = torch.optim.Adam([fake], lr=0.02)
+    for _ in range(300):
+        opt.zero_grad()
+        loss = term(fake, y[:96])
+        assert torch.isfinite(loss)
+        loss.backward()
+        opt.step()
+    spread = lambda a: a[y[:96] == 1, 1, :, 0].mean(1).std().item()  # noqa: E731
+    assert spread(start) < 0.1 * spread(x[:96])
+    assert spread(fake.detach()) > 0.5 * spread(x[:96])
+
+
+def test_a_class_with_one_fake_window_is_left_out_and_bad_input_is_named():
+    x, y = _windows()
+    term = PathMMDTerm(x, y, 3, **ROOT)
+    assert term(x[:3], y[:3]).item() == 0.0  # one window of each class: no pair
+    with pytest.raises(ValueError, match="class 3 has 0"):
+        PathMMDTerm(x, y, 4, **ROOT)
+    with pytest.raises(ValueError, match=r"C >= 3"):
+        PathMMDTerm(x[:, :2], y, 3, **ROOT)
+
+
+def test_the_option_needs_a_root_velocity_and_the_trainer_logs_it(tmp_path):
+    from model_runtime.train import Trainer, TrainOptions
+
+    with pytest.raises(ValueError, match="path_mmd_weight needs root_velocity"):
+        TrainOptions(path_mmd_weight=1.0)
+    from model_support import tiny_trainer_setup
+
+    data, kw = tiny_trainer_setup(tmp_path)
+    opts = TrainOptions(**kw, batch=8, output="bones", root_velocity=True, path_mmd_weight=1.0,
+                        motion_weight=1.0, motion_spread=True)  # fmt: skip
+    tr = Trainer(opts, data=data, log=lambda *a: None)
+    assert tr.motion_term.spread and tr.path_term.widths.shape == (2, 3)
+    rec = tr.g_step()
+    assert "path" in rec and np.isfinite(rec["path"]) and np.isfinite(rec["motion"])
