@@ -78,21 +78,35 @@ def test_frames_count_at_the_requested_rate_and_labels_follow_the_bounds(g):
     assert np.abs(m.joints - again).max() < 1e-5
 
 
-def test_a_sunk_draw_of_the_bundled_model_is_drawn_again():
-    """The bundled model sometimes sinks a swordplay body onto the floor, legs splayed flat
-    (``quality.sink``); the one motion request draws such a motion again."""
+def test_a_sunk_draw_is_drawn_again(tmp_path):
+    """A random bone-output body sinks onto the floor in some draws (``quality.sink``); the one
+    motion request draws such a motion again, deterministically."""
     from model_runtime import quality
 
-    g = load_generator("default", backend="numpy")
-    req = lambda s, redraw: MotionRequest.single("swordplay", 32, seed=s, psi=1.0, redraw=redraw)  # noqa: E731
+    path = random_bones_generator(tmp_path / "sinks.safetensors", ["walk", "jump"], seed=2)
+    g = load_generator(path, backend="numpy")
+    req = lambda s, redraw: MotionRequest.single("walk", 32, seed=s, psi=1.0, redraw=redraw)  # noqa: E731
     raw = {s: make_motion(g, req(s, False)) for s in range(30)}
     sunk = [s for s, m in raw.items() if m.sink.implausible]
-    if not sunk:
-        pytest.skip("the bundled model sinks none of 30 swordplay draws")
+    fine = [s for s, m in raw.items() if not m.plausibility.implausible]
+    assert sunk and fine, "the model gives both sunk and standing draws"
     for s in sunk[:3]:
         assert raw[s].redraws == 0 and raw[s].plausibility.implausible
         m = make_motion(g, req(s, True))
         assert m.redraws >= 1 and m.seed == s + m.redraws * REDRAW_STRIDE
         assert not m.plausibility.implausible and m.sink.metres >= quality.MIN_PELVIS_M
-    fine = next(s for s, m in raw.items() if not m.plausibility.implausible)
-    assert make_motion(g, req(fine, True)).redraws == 0
+        assert np.array_equal(make_motion(g, req(s, True)).joints, m.joints)
+    assert make_motion(g, req(fine[0], True)).redraws == 0
+
+
+def test_the_bundled_model_stands():
+    """Regression guard on the shipped weights: 20 draws per class at ψ 1, none sunk onto the
+    floor (the model before this one sank 30 % of its swordplay draws) or broken."""
+    from model_runtime import quality
+
+    g = load_generator("default", backend="numpy")
+    k = len(g.classes)
+    labels = np.repeat(np.arange(k), 20)
+    raw = g.generate(labels, seeds=np.arange(len(labels)), psi=1.0)
+    bad = quality.implausible(g.to_joints(raw))
+    assert len(bad) <= 0.01 * len(labels), [g.classes[labels[i]] for i in bad]
