@@ -101,13 +101,13 @@ def broken_rate(joints: np.ndarray, root: int = 0, reach: float = BROKEN_REACH_M
     return float((far > reach).mean())
 
 
-def sunk_rate(joints: np.ndarray, root: int = 0, min_height: float | None = None) -> float:
-    """Share of clips whose root (pelvis) sinks, in some frame, lower than ``min_height`` metres
-    (default ``quality.MIN_PELVIS_M``) above that frame's lowest joint: a body on the floor."""
-    from ...quality import MIN_PELVIS_M
+def sunk_rate(joints: np.ndarray, min_height: float | None = None) -> float:
+    """Share of clips whose pelvis sinks, in some frame, lower than ``min_height`` metres
+    (default ``quality.MIN_PELVIS_M``) above that frame's lowest joint (``quality.sink``): a body
+    on the floor."""
+    from ...quality import MIN_PELVIS_M, sink
 
-    j = np.asarray(joints, dtype=np.float64)
-    low = (j[:, :, root, 2] - j[..., 2].min(axis=2)).min(axis=1)
+    low = np.array([s.metres for s in sink(joints)])
     return float((low < (MIN_PELVIS_M if min_height is None else min_height)).mean())
 
 
