@@ -123,6 +123,6 @@ def implausible(
     or whose pelvis sinks lower than ``min_pelvis`` metres above the lowest joint."""
     return [
         i
-        for i, (r, s) in enumerate(zip(reach(joints), sink(joints)))
-        if r.metres > max_reach or s.metres < min_pelvis
+        for i, p in enumerate(check(joints))
+        if p.reach.metres > max_reach or p.sink.metres < min_pelvis
     ]

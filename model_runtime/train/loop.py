@@ -46,7 +46,7 @@ from ..skeletons import skeleton_for_joints
 from .options import TrainOptions
 from .state import load_carry_forward, load_train_state, save_carry_forward, save_train_state
 
-NON_FINITE = "non-finite loss"
+NON_FINITE = "non-finite loss"  # Trainer.run's reason when a loss became NaN or inf
 # the losses the progress line shows, when the step has them
 PROGRESS_KEYS = (
     "d_loss",
@@ -59,7 +59,7 @@ PROGRESS_KEYS = (
     "motion",
     "path",
     "sink",
-)  # Trainer.run's reason when a loss became NaN or inf
+)
 
 
 def pick_device(name: str) -> torch.device:

@@ -13,9 +13,9 @@
 - Hip width: the median LeftHip-RightHip distance (m); broken draws: the share of clips with a
   joint farther than ``BROKEN_REACH_M`` from the pelvis; sunk draws: the share whose pelvis
   gets lower than ``quality.MIN_PELVIS_M`` above its frame's lowest joint (legs splayed flat on
-  the floor, which keeps every bone's length and every joint near the pelvis); ground penetration: the mean depth
-  (m) of each frame's lowest joint under the floor (0 where it is above); root speed: the mean
-  horizontal speed (m/s) of the root, per clip.
+  the floor, which keeps every bone's length and every joint near the pelvis); ground
+  penetration: the mean depth (m) of each frame's lowest joint under the floor (0 where it is
+  above); root speed: the mean horizontal speed (m/s) of the root, per clip.
 - Motion profile deviation: per class, the mean joint speed at each frame step of the window
   (over the class's clips and all joints); its mean ``|log(profile(t) / mean_t profile)|``,
   averaged over classes. Real windows are cut anywhere in a take, so their profile is flat (≈0

@@ -160,8 +160,8 @@ def _feet(ctx: EvalContext) -> list[int]:
 @register_metric
 def kinematics(ctx: EvalContext) -> dict:
     """Body validity and motion against the reference (real) clips: hip width and its error,
-    broken and sunk draws (the reference's sunk share too), mean acceleration, foot skating and ground penetration with their ratios to
-    the reference, how steady the motion is over the window (the motion profile deviation, and
+    broken and sunk draws (the reference's sunk share too), mean acceleration, foot skating and
+    ground penetration with their ratios to the reference, how steady the motion is over the window (the motion profile deviation, and
     the reference's), and per class the root speed against the reference's."""
     names = get_skeleton(ctx.skeleton).joint_names
     out: dict = {}
