@@ -63,6 +63,14 @@ def mirror_coins(n: int, seeds=None, rng: np.random.Generator | None = None) -> 
     return rng.random(n) < 0.5
 
 
+def require_bones(config) -> None:
+    """Mirroring draws is defined for bone-output models only; raise for any other."""
+    if config.output != "bones":
+        raise ValueError(
+            f"mirroring draws needs a bone-output model (output 'bones'), not {config.output!r}"
+        )
+
+
 def root_x_offset(config) -> float:
     """In the root slot's normalised x, ``-x - offset`` mirrors the root: ``offset = 2
     root_mean_x / root_scale_x`` (metres ``m + s x`` become ``-(m + s x)``)."""
@@ -72,10 +80,7 @@ def root_x_offset(config) -> float:
 def mirror_raw(raw: np.ndarray, config, which=None) -> np.ndarray:
     """A bone-output model's ``(N, 3, T, V)`` output with the draws ``which`` (``(N,)`` bool;
     None: all) mirrored left/right. The input is not changed."""
-    if config.output != "bones":
-        raise ValueError(
-            f"mirroring draws needs a bone-output model (output 'bones'), not {config.output!r}"
-        )
+    require_bones(config)
     x = np.asarray(raw, np.float32)
     if x.ndim != 4 or x.shape[1] != 3:
         raise ValueError(f"mirror_raw: expected (N, 3, T, V), got {x.shape}")

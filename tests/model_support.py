@@ -113,3 +113,32 @@ def tiny_trainer_setup(tmp_path):
               d_widths=(4, 4, 8, 8, 8, 8), latent_dim=16, ckpt_every=0, sample_every=0,
               log_every=1)  # fmt: skip
     return data, kw
+
+
+def cmu_bone_windows(shared_dir: Path) -> dict:
+    """Bone-space windows of walks (class 0) and basketball dribbles (class 1), with their
+    joints (every 4th frame of each 30 fps take starts a 32-frame window); ``held`` marks one
+    clip of each class, to score against the others."""
+    import torch
+
+    from model_runtime.data.cmu import clip_to_ntu25
+    from model_runtime.motion_head import canonical_body, joints_to_bones
+    from model_runtime.skeletons import get_skeleton
+
+    parents = get_skeleton("ntu25").parents
+    root = shared_dir / "data" / "cmu_daz_bvh" / "bvh"
+    clips = {0: ["02_01", "05_01", "06_01", "07_01", "07_02", "07_03"],
+             1: ["06_02", "06_04", "06_05", "06_03"]}  # fmt: skip
+    joints, labels, held = [], [], []
+    for k, names in clips.items():
+        for name in names:
+            j = clip_to_ntu25(root / name[:2] / f"{name}.bvh.xz", 120.0, 30.0)
+            for s in range(4, len(j) - 32, 4):
+                joints.append(j[s : s + 32])
+                labels.append(k)
+                held.append(name == names[-1])
+    joints = np.stack(joints)  # (N, 32, 25, 3) metres
+    body = canonical_body(joints, parents, True, True)
+    x = joints_to_bones(joints, parents, body["root_mean"], body["root_scale"], True, True)
+    return dict(joints=joints, x=torch.from_numpy(x), y=torch.tensor(labels),
+                held=torch.tensor(held), parents=parents, lengths=body["bone_lengths"])  # fmt: skip

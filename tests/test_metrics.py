@@ -16,6 +16,7 @@ from model_runtime.train.metrics.kinematics import (
     mean_acceleration,
     motion_profile_deviation,
     root_speed,
+    timing_lock,
 )
 from model_runtime.train.metrics.mmd import authors_mmd, bandwidths, mmd_rbf, per_class_mmd
 
@@ -163,6 +164,29 @@ def test_a_steady_walk_has_a_flat_profile_and_one_from_rest_does_not():
     assert dev == pytest.approx(np.abs(np.log(v / v.mean())).mean(), rel=1e-6) and dev > 0.4
 
 
+def _swinging(phase, t=32, v=4):
+    """(N, T, V, 3): a pelvis at the origin and joints swinging on x with the given phases."""
+    tt = np.arange(t)[None, :, None]
+    j = np.zeros((len(phase), t, v, 3))
+    j[:, :, 1:, 0] = np.sin(2 * np.pi * tt / 16 + phase[:, None, None]) * np.arange(1, v)
+    j[:, :, 1:, 2] = 1.0  # a constant offset: taken out with each window's mean
+    return j
+
+
+def test_timing_lock_is_1_for_draws_in_step_and_near_0_for_random_phases():
+    rng = np.random.default_rng(3)
+    labels = np.arange(400) % 2
+    in_step = _swinging(np.zeros(400) + 0.3)
+    assert timing_lock(in_step, labels) == pytest.approx(1.0)
+    assert abs(timing_lock(_swinging(rng.uniform(0, 2 * np.pi, 400)), labels)) < 0.02
+    # in step, plus white noise on every offset with the swing's variance: half of it is locked
+    noisy = in_step.copy()
+    noisy[..., 0] += rng.normal(0, 1, noisy.shape[:3]) * np.sqrt(0.5) * np.arange(4)
+    assert timing_lock(noisy, labels) == pytest.approx(0.5, abs=0.03)
+    # a class with one window is left out
+    assert timing_lock(in_step[:3], np.array([0, 0, 1])) == pytest.approx(1.0)
+
+
 def test_registry_runs_every_metric_with_a_classifier_stand_in():
     rng = np.random.default_rng(6)
     ref, cmp_ = clips(rng, 40), clips(rng, 40)
@@ -189,7 +213,7 @@ def test_registry_runs_every_metric_with_a_classifier_stand_in():
     for key in ("mmd_a", "mmd_s", "mmd_a_authors", "fid", "accuracy", "diversity",
                 "multimodality", "bone_cv_pct", "foot_skate", "hip_width", "hip_width_err_pct",
                 "broken_pct", "sunk_pct", "sunk_pct_real", "accel", "accel_ratio", "penetration", "root_speed_ratio/0",
-                "profile_dev", "profile_dev_real"):  # fmt: skip
+                "profile_dev", "profile_dev_real", "timing_lock", "timing_lock_real"):  # fmt: skip
         assert np.isfinite(res[key]), key
     with pytest.raises(ValueError, match="unknown metric"):
         calc_metric("nope", ctx)

@@ -53,6 +53,7 @@ COLUMNS = [
     ("penetration", "Penetration m", "{:.4f}"),
     ("root_speed_ratio_worst", "Root speed / real (worst class)", "{:.2f}"),
     ("profile_dev", "Profile dev.", "{:.3f}"),
+    ("timing_lock", "Timing lock", "{:.3f}"),
 ]
 
 
@@ -142,6 +143,11 @@ def _generate_from_run(
             g.compute_class_w_mean(1000, seed=0)
         kw = {"psi": psi}
     gen = torch.Generator().manual_seed(seed)
+    mirror = None
+    if getattr(cfg, "mirror_draws", False):  # as the exported model will (.symmetry)
+        from .mirror import Mirror
+
+        mirror = Mirror(cfg)
     outs = []
     with torch.no_grad():
         for i in range(0, len(labels), batch):
@@ -152,10 +158,8 @@ def _generate_from_run(
                 generator=gen,
             )
             out = g(z, lab, **kw)
-            if getattr(cfg, "mirror_draws", False):  # as the exported model will (.symmetry)
-                from .mirror import Mirror
-
-                out = Mirror(cfg)(out, torch.rand(len(lab), generator=gen) < 0.5)
+            if mirror is not None:
+                out = mirror(out, torch.rand(len(lab), generator=gen) < 0.5)
             outs.append(out.numpy())
     return np.concatenate(outs), cfg
 

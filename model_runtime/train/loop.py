@@ -11,7 +11,9 @@ both off by default: ``projection`` adds a class projection term to the critic's
 (:mod:`.aux`; logged as ``aux_g``, the classifier's own loss on real batches as ``aux_d``), and
 ``motion_weight > 0`` per-class motion statistics matched to the real windows'
 (:mod:`.motion_term`; logged as ``motion``), ``path_mmd_weight > 0`` a class-conditional MMD of
-the root's path (:mod:`.path_mmd`; ``path``) and ``sink_weight > 0`` a floor under the pelvis's
+the root's path (:mod:`.class_mmd`; ``path``), ``pose_mmd_weight > 0`` one of the pose about
+the pelvis (``pose``), ``timing_weight > 0`` a term against draws of a class that all move at
+the same frames (:mod:`.timing_term`; ``timing``) and ``sink_weight > 0`` a floor under the pelvis's
 height per class (:mod:`.sink_term`; ``sink``).
 
 Speed (same maths as the authors' loop, less work):
@@ -58,7 +60,9 @@ PROGRESS_KEYS = (
     "aux_g",
     "motion",
     "path",
+    "pose",
     "sink",
+    "timing",
 )
 
 
@@ -232,7 +236,10 @@ class Trainer:
         self.bone_term = self._bone_term() if opts.bone_weight > 0 else None
         self.motion_term = self._motion_term() if opts.motion_weight > 0 else None
         self.path_term = self._path_term() if opts.path_mmd_weight > 0 else None
+        self.pose_term = self._pose_term() if opts.pose_mmd_weight > 0 else None
         self.sink_term = self._sink_term() if opts.sink_weight > 0 else None
+        self.timing_term = self._timing_term() if opts.timing_weight > 0 else None
+        self.g_terms = self._g_terms()
         self.step = 0
         self.g_steps = 0
         self._elapsed_before = 0.0
@@ -285,11 +292,25 @@ class Trainer:
         )  # fmt: skip
 
     def _path_term(self):
-        from .path_mmd import PathMMDTerm
+        from .class_mmd import PathMMDTerm
 
         body = self.data["body"]
         return PathMMDTerm(self.x, self.y, len(self.data["class_names"]), body["root_mean"],
                            body["root_scale"])  # fmt: skip
+
+    def _pose_term(self):
+        from .class_mmd import PoseMMDTerm
+
+        parents = skeleton_for_joints(self.x.shape[3]).parents
+        return PoseMMDTerm(self.x, self.y, len(self.data["class_names"]), parents,
+                           self.data["body"]["bone_lengths"])  # fmt: skip
+
+    def _timing_term(self):
+        from .timing_term import TimingTerm
+
+        parents = skeleton_for_joints(self.x.shape[3]).parents
+        return TimingTerm(self.x, self.y, len(self.data["class_names"]), parents,
+                          self.data["body"]["bone_lengths"])  # fmt: skip
 
     def _sink_term(self):
         from .sink_term import SinkTerm
@@ -418,7 +439,7 @@ class Trainer:
                 ce = self.aux.generator_loss(fake, y)
                 rec["aux_g"] = ce.item()
                 loss = loss + self.opts.aux_weight * ce
-            for key, term, weight in self._g_terms():
+            for key, term, weight in self.g_terms:
                 value = term(fake, y)
                 rec[key] = value.item()
                 loss = loss + weight * value
@@ -440,7 +461,9 @@ class Trainer:
             ("bone", self.bone_term and (lambda f, y: self.bone_term(f)), o.bone_weight),
             ("motion", self.motion_term, o.motion_weight),
             ("path", self.path_term, o.path_mmd_weight),
+            ("pose", self.pose_term, o.pose_mmd_weight),
             ("sink", self.sink_term, o.sink_weight),
+            ("timing", self.timing_term, o.timing_weight),
         ]
         return [(k, t, w) for k, t, w in terms if t is not None]
 

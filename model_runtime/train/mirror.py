@@ -6,17 +6,14 @@ from __future__ import annotations
 import torch
 
 from ..motion_head import ROOT
-from ..symmetry import mirror_index, root_x_offset
+from ..symmetry import mirror_index, require_bones, root_x_offset
 
 
 class Mirror:
     """Mirrors chosen draws of a bone-output model's ``(N, 3, T, V)`` output left/right."""
 
     def __init__(self, config, device="cpu"):
-        if config.output != "bones":
-            raise ValueError(
-                f"mirroring draws needs a bone-output model (output 'bones'), not {config.output!r}"
-            )
+        require_bones(config)
         self.index = torch.as_tensor(mirror_index(config.skeleton), device=device)
         c = config.channels
         sign = torch.ones(1, c, 1, 1, device=device)

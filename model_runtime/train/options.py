@@ -59,8 +59,14 @@ class TrainOptions:
     # (mean speed squared, net displacement squared): the spread of a class, not only its mean
     motion_spread: bool = False
     # weight of a class-conditional MMD of the root's path against real windows in L_G
-    # (.path_mmd; a root-velocity bone output; 0 = off)
+    # (.class_mmd; a root-velocity bone output; 0 = off)
     path_mmd_weight: float = 0.0
+    # weight of a class-conditional MMD of the pose about the pelvis (every joint's offset from
+    # it, by forward kinematics) against real windows in L_G (.class_mmd; a bone output; 0 = off)
+    pose_mmd_weight: float = 0.0
+    # weight of the timing term in L_G (.timing_term: a class's draws may not all move at the
+    # same frames of the window, as real windows, cut anywhere in a take, do not; a bone output)
+    timing_weight: float = 0.0
     # weight of the floor term in L_G (.sink_term: a draw's pelvis may not sink lower above its
     # lowest joint than its class's real windows do; a bone output; 0 = off)
     sink_weight: float = 0.0
@@ -116,6 +122,16 @@ class TrainOptions:
             )
         if self.path_mmd_weight > 0 and not self.root_velocity:
             raise ValueError("TrainOptions.path_mmd_weight needs root_velocity (a bone output)")
+        if not self.pose_mmd_weight >= 0:
+            raise ValueError(
+                f"TrainOptions.pose_mmd_weight: expected >= 0, got {self.pose_mmd_weight}"
+            )
+        if self.pose_mmd_weight > 0 and self.output != "bones":
+            raise ValueError("TrainOptions.pose_mmd_weight is for output 'bones'")
+        if not self.timing_weight >= 0:
+            raise ValueError(f"TrainOptions.timing_weight: expected >= 0, got {self.timing_weight}")
+        if self.timing_weight > 0 and self.output != "bones":
+            raise ValueError("TrainOptions.timing_weight is for output 'bones'")
         if not self.sink_weight >= 0:
             raise ValueError(f"TrainOptions.sink_weight: expected >= 0, got {self.sink_weight}")
         if self.sink_weight > 0 and self.output != "bones":

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import torch
 
-from ..motion_head import ancestor_matrix
+from .class_mmd import bone_reach
 
 QUANTILE = 0.005
 SCALE_M = 0.1
@@ -37,16 +37,7 @@ class SinkTerm:
 
     def __init__(self, real: torch.Tensor, labels: torch.Tensor, n_classes: int, parents,
                  bone_lengths):  # fmt: skip
-        if real.ndim != 4 or real.shape[1] != 3:
-            raise ValueError(f"real windows: expected (N, 3, T, V), got {tuple(real.shape)}")
-        if len(parents) != real.shape[3] or len(bone_lengths) != real.shape[3]:
-            raise ValueError(
-                f"parents / bone_lengths: {len(parents)} / {len(bone_lengths)} entries for "
-                f"{real.shape[3]} slots"
-            )
-        dt, dev = real.dtype, real.device
-        a = torch.as_tensor(ancestor_matrix(parents), dtype=dt, device=dev)
-        self.reach = a * torch.as_tensor(bone_lengths, dtype=dt, device=dev)[None, :]  # (V, V) m
+        self.reach = bone_reach(real, parents, bone_lengths)  # (V, V) m
         with torch.no_grad():
             low = torch.cat([self.heights(c).amin(1) for c in real.split(1024)])  # (N,)
         floors = []

@@ -21,6 +21,12 @@
   averaged over classes. Real windows are cut anywhere in a take, so their profile is flat (≈0
   but for sampling noise); a generator that starts its windows from rest or slows down towards
   their end shows it here, and composed or longer motion inherits it at every window seam.
+- Timing lock: per class, each window's pose about the pelvis (every joint's offset from it)
+  less its mean over the window; the share of what is left that the class's mean over windows,
+  frame by frame, explains (an unbiased estimate: pairs of different windows only), averaged
+  over classes. Real windows are cut anywhere in a take, so the phase of a step or a swing is
+  uniform over the window's frames and the share is near 0; a generator whose draws of a class
+  all step, sit or swing at the same frames of the window shows it here.
 
 Shapes: joints ``(N, T, V, 3)`` in metres, Z up.
 """
@@ -39,6 +45,7 @@ __all__ = [
     "ground_penetration",
     "root_speed",
     "motion_profile_deviation",
+    "timing_lock",
 ]
 
 BROKEN_REACH_M = 1.3  # a joint farther than this from the pelvis: no human body (real max ~1.1)
@@ -134,3 +141,25 @@ def motion_profile_deviation(joints: np.ndarray, labels: np.ndarray) -> float:
         p = np.maximum(step[labels == c].mean(axis=0), 1e-9)
         devs.append(np.abs(np.log(p / p.mean())).mean())
     return float(np.mean(devs))
+
+
+def timing_lock(joints: np.ndarray, labels: np.ndarray) -> float:
+    """Mean over classes of the share of the pose's variance within windows that the class's
+    frame-by-frame mean pose explains (see the module docstring); ``labels (N,)``. A class with
+    fewer than two clips is left out."""
+    j = np.asarray(joints, dtype=np.float64)
+    pose = (j[:, :, 1:] - j[:, :, :1]).reshape(len(j), j.shape[1], -1)  # (N, T, F)
+    pose -= pose.mean(axis=1, keepdims=True)
+    labels = np.asarray(labels)
+    shares = []
+    for c in np.unique(labels):
+        p = pose[labels == c]
+        n = len(p)
+        if n < 2:
+            continue
+        total = (p * p).sum()
+        s = p.sum(axis=0)  # (T, F)
+        # |mean(t)|^2 from pairs i != j only: (|sum_i p_i|^2 - sum_i |p_i|^2) / (n (n - 1))
+        locked = ((s * s).sum() - total) / (n * (n - 1))
+        shares.append(locked / max(total / n, 1e-12))
+    return float(np.mean(shares)) if shares else 0.0

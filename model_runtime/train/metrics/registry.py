@@ -161,8 +161,9 @@ def _feet(ctx: EvalContext) -> list[int]:
 def kinematics(ctx: EvalContext) -> dict:
     """Body validity and motion against the reference (real) clips: hip width and its error,
     broken and sunk draws (the reference's sunk share too), mean acceleration, foot skating and
-    ground penetration with their ratios to the reference, how steady the motion is over the window (the motion profile deviation, and
-    the reference's), and per class the root speed against the reference's."""
+    ground penetration with their ratios to the reference, how steady the motion is over the
+    window (the motion profile deviation, and the reference's), how much the draws of a class
+    share their timing within the window (the timing lock, and the reference's), and per class the root speed against the reference's."""
     names = get_skeleton(ctx.skeleton).joint_names
     out: dict = {}
     j, r = ctx.joints(), ctx.joints("ref")
@@ -184,6 +185,8 @@ def kinematics(ctx: EvalContext) -> dict:
     out["penetration"] = _kin.ground_penetration(j)
     out["profile_dev"] = _kin.motion_profile_deviation(j, ctx.clips_y)
     out["profile_dev_real"] = _kin.motion_profile_deviation(r, ctx.ref_y)
+    out["timing_lock"] = _kin.timing_lock(j, ctx.clips_y)
+    out["timing_lock_real"] = _kin.timing_lock(r, ctx.ref_y)
     speeds, speeds_ref = _kin.root_speed(j, ctx.fps), _kin.root_speed(r, ctx.fps)
     for c in np.unique(ctx.ref_y):
         mine = speeds[ctx.clips_y == c]

@@ -1,11 +1,11 @@
-"""The class-conditional MMD of the root's path (model_runtime.train.path_mmd)."""
+"""The class-conditional MMD terms of the root's path and of the pose (model_runtime.train.class_mmd)."""
 
 import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
 
-from model_runtime.train.path_mmd import PathMMDTerm, root_path  # noqa: E402
+from model_runtime.train.class_mmd import PathMMDTerm, PoseMMDTerm, root_path  # noqa: E402
 
 ROOT = dict(root_mean=[0.0, 0.0, 0.5], root_scale=[0.1, 0.1, 0.2])
 
@@ -88,3 +88,57 @@ def test_the_option_needs_a_root_velocity_and_the_trainer_logs_it(tmp_path):
     assert tr.motion_term.spread and tr.path_term.widths.shape == (2, 3)
     rec = tr.g_step()
     assert "path" in rec and np.isfinite(rec["path"]) and np.isfinite(rec["motion"])
+
+
+# -- the pose about the pelvis, on real CMU windows ----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def cmu(shared_dir):
+    from model_support import cmu_bone_windows
+
+    return cmu_bone_windows(shared_dir)
+
+
+def test_the_pose_feature_is_each_joints_offset_from_the_pelvis(cmu):
+    x, joints = cmu["x"], cmu["joints"]
+    term = PoseMMDTerm(x, cmu["y"], 2, cmu["parents"], cmu["lengths"])
+    f = term.features(x).reshape(len(x), 3, 32, 24).numpy()
+    want = (joints[:, :, 1:] - joints[:, :, :1]).transpose(0, 3, 1, 2)  # (N, 3, T, V - 1)
+    assert np.abs(f - want).max() < 0.03  # the canonical lengths, not each clip's own
+    assert np.median(np.abs(f - want)) < 0.005
+
+
+def test_a_held_out_clip_scores_low_and_swapped_or_frozen_poses_do_not(cmu):
+    x, y, held = cmu["x"], cmu["y"], cmu["held"]
+    term = PoseMMDTerm(x[~held], y[~held], 2, cmu["parents"], cmu["lengths"],
+                       generator=torch.Generator().manual_seed(5))  # fmt: skip
+    h, hy = x[held], y[held]
+    assert (hy == 0).sum() >= 8 and (hy == 1).sum() >= 8
+    score = lambda a, b: np.mean([term(a, b).item() for _ in range(10)])  # noqa: E731
+    frozen = h.clone()
+    frozen[:, :, :, 1:] = h[:, :, :1, 1:]  # each window holds its first frame's pose
+    real, swapped, still = score(h, hy), score(h, 1 - hy), score(frozen, hy)
+    assert abs(real) < 0.2  # another clip of the class: near the real-vs-real floor
+    assert swapped > 3 * abs(real) + 0.2  # a walk's poses called dribbling
+    assert still > abs(real) + 0.1  # the right poses without their motion
+
+
+def test_the_pose_term_names_bad_input_and_the_trainer_logs_it(tmp_path, cmu):
+    from model_runtime.train import Trainer, TrainOptions
+
+    x, y, parents, lengths = cmu["x"], cmu["y"], cmu["parents"], cmu["lengths"]
+    with pytest.raises(ValueError, match=r"\(N, 3, T, V\)"):
+        PoseMMDTerm(x[:, :2], y, 2, parents, lengths)
+    with pytest.raises(ValueError, match="24 / 25 entries for 25 slots"):
+        PoseMMDTerm(x, y, 2, parents[:24], lengths)
+    with pytest.raises(ValueError, match="pose_mmd_weight is for output 'bones'"):
+        TrainOptions(pose_mmd_weight=1.0)
+    from model_support import tiny_trainer_setup
+
+    data, kw = tiny_trainer_setup(tmp_path)
+    opts = TrainOptions(**kw, batch=8, output="bones", root_velocity=True, pose_mmd_weight=1.0)
+    tr = Trainer(opts, data=data, log=lambda *a: None)
+    assert tr.pose_term.widths.shape == (2, 3)
+    rec = tr.g_step()
+    assert "pose" in rec and np.isfinite(rec["pose"])

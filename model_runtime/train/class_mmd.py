@@ -1,0 +1,146 @@
+"""Class-conditional MMD terms on the root's path and on the pose about it (options; the paper's
+loss has neither).
+
+Measured on the bundled model, split into the root's path over a window and the body's pose
+about the pelvis, MMD_a of the path was 3x its real-vs-real floor and of the pose 1.7x. The
+classes travelled by too little spread (generated walks 1.01 ± 0.11 m a window, real
+1.24 ± 0.37; basketball_dribble 0.05 ± 0.17 m against 0.25 ± 0.77). A critic trained on one CPU
+core corrects that slowly; a fixed kernel's MMD of a small feature is a useful gradient (Li et
+al. 2015; Dziugaite et al. 2015).
+
+With ``path_mmd_weight = λ > 0`` (``pose_mmd_weight``) the generator step adds ``λ L``:
+
+``L = mean_c MMD^2_u(F(G(z, c)), F(x_c))``
+
+- the path feature ``F(x)`` (:class:`PathMMDTerm`) is the root's path in metres, ``(T, 3)``
+  flattened: the cumulative horizontal steps (frame 0 at the origin) and the root slot's height
+  (the lowest joint's with a floor-standing root), of a root-velocity bone output;
+- the pose feature (:class:`PoseMMDTerm`) is every joint's offset from the pelvis in metres,
+  ``(3, T, V - 1)`` flattened, by forward kinematics of the bone output's unit directions with
+  the canonical bone lengths (``offset_v = sum_u A[v, u] l_u d_u``);
+- for every class ``c`` present in the fake batch, ``REAL_PER_CLASS`` real windows of the class
+  are drawn afresh (without replacement), and the unbiased MMD^2 of the batch's windows of
+  ``c`` against them is taken with a sum of RBF kernels at 0.5, 1 and 2 times the class's median
+  real feature distance (measured once);
+- a class with a single fake window in the batch is left out of that step's term: without a
+  fake-fake pair the estimate would only pull the window towards the real ones (towards the
+  mode), not spread the class.
+
+Shapes: ``x (N, C, T, V)``; the root is slot ``V = 0``.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from ..motion_head import ancestor_matrix
+
+REAL_PER_CLASS = 16
+SCALES = (0.5, 1.0, 2.0)
+
+
+def root_path(x: torch.Tensor, root_mean: torch.Tensor, root_scale: torch.Tensor) -> torch.Tensor:
+    """``(N, C, T, V)`` bone-space windows -> ``(N, T * 3)`` root paths in metres."""
+    r = root_mean[:, None] + root_scale[:, None] * x[:, :3, :, 0]  # (N, 3, T) m
+    flat = torch.cumsum(r[:, :2, 1:], dim=2)
+    flat = torch.cat([torch.zeros_like(flat[:, :, :1]), flat], dim=2)  # frame 0 at the origin
+    return torch.cat([flat, r[:, 2:3]], dim=1).flatten(1)
+
+
+def _kernel(a: torch.Tensor, b: torch.Tensor, widths: torch.Tensor) -> torch.Tensor:
+    # squared distances without a square root, whose gradient at 0 (the diagonal) is not finite
+    d2 = (a.pow(2).sum(1)[:, None] + b.pow(2).sum(1)[None, :] - 2 * a @ b.T).clamp(min=0)
+    return sum(torch.exp(-d2 / (2 * w * w)) for w in widths)
+
+
+class ClassMMDTerm:
+    """``L`` of a batch against real windows of the same classes, drawn per call; a subclass
+    gives the feature (:meth:`features`) and checks its input in :meth:`_check`."""
+
+    def __init__(self, real: torch.Tensor, labels: torch.Tensor, n_classes: int,
+                 generator: torch.Generator | None = None):  # fmt: skip
+        self.n_classes = n_classes
+        self.generator = generator
+        dt, dev = real.dtype, real.device
+        with torch.no_grad():
+            feats = torch.cat([self.features(c) for c in real.split(2048)])  # (N, F)
+        self.feats, self.index, widths = feats, [], []
+        for c in range(n_classes):
+            idx = (labels == c).nonzero().flatten()
+            if len(idx) < 2:
+                raise ValueError(f"real windows: class {c} has {len(idx)} window(s), needs 2")
+            self.index.append(idx)
+            sample = feats[idx[torch.randperm(len(idx), generator=generator)[:512]]]
+            d = torch.pdist(sample)
+            med = d.median() if len(d) else torch.ones((), dtype=dt, device=dev)
+            widths.append(torch.clamp(med, min=1e-3) * torch.tensor(SCALES, dtype=dt, device=dev))
+        self.widths = torch.stack(widths)  # (K, len(SCALES))
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """``(N, C, T, V)`` -> ``(N, F)``."""
+        raise NotImplementedError
+
+    def __call__(self, fake: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+        p = self.features(fake)
+        total, classes = p.new_zeros(()), 0
+        for c in labels.unique().tolist():
+            f = p[labels == c]
+            n = len(f)
+            if n < 2:
+                continue
+            idx = self.index[c]
+            # without replacement: a window drawn twice would be a real-real pair at distance 0
+            pick = torch.randperm(len(idx), generator=self.generator)[:REAL_PER_CLASS]
+            r = self.feats[idx[pick.to(idx.device)]]
+            w, m = self.widths[c], len(r)
+            kff, krr = _kernel(f, f, w), _kernel(r, r, w)
+            mmd = (
+                (kff.sum() - kff.diagonal().sum()) / (n * (n - 1))
+                + (krr.sum() - krr.diagonal().sum()) / (m * (m - 1))
+                - 2 * _kernel(f, r, w).mean()
+            )
+            total, classes = total + mmd, classes + 1
+        return total / max(classes, 1)
+
+
+class PathMMDTerm(ClassMMDTerm):
+    """The MMD of the root's path (:func:`root_path`)."""
+
+    def __init__(self, real: torch.Tensor, labels: torch.Tensor, n_classes: int,
+                 root_mean, root_scale, generator: torch.Generator | None = None):  # fmt: skip
+        if real.ndim != 4 or real.shape[1] < 3:
+            raise ValueError(f"real windows: expected (N, C >= 3, T, V), got {tuple(real.shape)}")
+        self.root_mean = torch.as_tensor(root_mean, dtype=real.dtype, device=real.device)
+        self.root_scale = torch.as_tensor(root_scale, dtype=real.dtype, device=real.device)
+        super().__init__(real, labels, n_classes, generator)
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        return root_path(x, self.root_mean, self.root_scale)
+
+
+class PoseMMDTerm(ClassMMDTerm):
+    """The MMD of every joint's offset from the pelvis, in metres, by forward kinematics."""
+
+    def __init__(self, real: torch.Tensor, labels: torch.Tensor, n_classes: int, parents,
+                 bone_lengths, generator: torch.Generator | None = None):  # fmt: skip
+        self.reach = bone_reach(real, parents, bone_lengths)[1:]  # the root's own offset is 0
+        super().__init__(real, labels, n_classes, generator)
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        return (x @ self.reach.T).flatten(1)  # (N, 3, T, V - 1) m -> (N, F)
+
+
+def bone_reach(real: torch.Tensor, parents, bone_lengths) -> torch.Tensor:
+    """``R (V, V)`` for bone-space windows ``real (N, 3, T, V)``: ``real @ R.T`` is every joint's
+    offset from the pelvis in metres (``R[v, u] = l_u`` for each bone ``u`` on the path from the
+    root to ``v``; row 0, the root's, is 0); dtype and device of ``real``. Raises ``ValueError``
+    naming a wrong shape or a skeleton of another size."""
+    if real.ndim != 4 or real.shape[1] != 3:
+        raise ValueError(f"real windows: expected (N, 3, T, V), got {tuple(real.shape)}")
+    if len(parents) != real.shape[3] or len(bone_lengths) != real.shape[3]:
+        raise ValueError(
+            f"parents / bone_lengths: {len(parents)} / {len(bone_lengths)} entries for "
+            f"{real.shape[3]} slots"
+        )
+    a = torch.as_tensor(ancestor_matrix(parents), dtype=real.dtype, device=real.device)
+    return a * torch.as_tensor(bone_lengths, dtype=real.dtype, device=real.device)[None, :]
