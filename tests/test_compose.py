@@ -64,8 +64,9 @@ def test_seams_are_no_bigger_than_steps_inside_windows(which, variation, request
     t = g.config.t_size
     seq = compose(g, [(g.classes[0], 3 * t), (g.classes[1], t)], seed=5, variation=variation)
     steps = frame_steps(seq.joints.astype(np.float64))  # step i: frame i -> i + 1
-    # 3T frames: T, then T - 8 twice, then the 16 left; T more: T - 8 and 8
-    assert len(seq.seams) == 5 and seq.seams[0] == (t - 8, t)
+    # a seam before every window but the first, 8 frames each, in order
+    assert len(seq.seams) == len(seq.offsets) - 1 >= 5 and seq.seams[0] == (t - 8, t)
+    assert all(b - a == 8 for a, b in seq.seams) and np.all(np.diff(seq.seams, axis=0) > 0)
     around = np.unique([i for a, b in seq.seams for i in range(a - 1, min(b, len(steps)))])
     inside = np.setdiff1d(np.arange(len(steps)), around)
     # a pop at a seam (a window put down in the wrong place or heading) would stand out from
@@ -93,6 +94,38 @@ def test_bad_requests_are_refused(bones_model):
         compose(bones_model, [("a", 40)], overlap=20)
     with pytest.raises(ValueError, match="not a class"):
         compose(bones_model, [("run", 40)])
+    t = bones_model.config.t_size
+    with pytest.raises(ValueError, match=f"shifts: expected 0..{t - 16} frames"):
+        compose(bones_model, [("a", 40)], shifts=t - 15)
+
+
+def test_later_windows_are_taken_up_at_the_frame_that_fits_best(bones_model):
+    from model_runtime.compose import _Chain, _window_seeds
+
+    g, t = bones_model, bones_model.config.t_size
+    plain = compose(g, [("a", 100)], seed=4, shifts=0)
+    seq = compose(g, [("a", 100)], seed=4, shifts=6)
+    assert plain.offsets == [0] * len(plain.offsets)
+    assert seq.offsets[0] == 0 and all(0 <= o <= 6 for o in seq.offsets)
+    assert len(seq.joints) == 100 and len(seq.offsets) == len(seq.seeds) == len(seq.seams) + 1
+    # each window adds T - overlap - its offset frames (the last one what is left)
+    adds = [t] + [t - 8 - o for o in seq.offsets[1:]]
+    assert sum(adds[:-1]) < 100 <= sum(adds)
+    # the first seam: the same chain end in both, and the shifted choice is the best of more
+    chain = _Chain(g.config.skeleton, 8, float(g.config.fps))
+    chain.extend(g.to_joints(g.generate(np.zeros(1, int), seeds=[4]))[0].astype(float), t)
+    seeds = _window_seeds(4, 1, 8)
+    wins = g.to_joints(g.generate(np.zeros(8, int), seeds=seeds)).astype(float)
+
+    def fit(seed, offset):
+        return chain.mismatch(
+            chain.align(wins[seeds.index(seed) : seeds.index(seed) + 1, offset:])[0]
+        )
+
+    every = [fit(s, o) for s in seeds for o in range(7)]
+    assert fit(seq.seeds[1], seq.offsets[1]) == pytest.approx(min(every))
+    assert min(every) <= fit(plain.seeds[1], 0)
+    assert any(o > 0 for o in seq.offsets)
 
 
 def _stepping_body(t: int = 24, fps: float = 30.0):

@@ -10,9 +10,13 @@ overlap by ``overlap`` frames:
 
 1. the first window is exactly ``to_joints(generate(seed))`` (feet planted where the model
    plants them); every later window is the best of ``candidates`` draws of its class (seeds
-   derived from ``seed`` and the window's index), the one whose first ``overlap`` frames, after
-   alignment, are closest to the chain's last ``overlap`` frames (root-relative joints and root
-   velocity);
+   derived from ``seed`` and the window's index), each taken up at any of its first
+   ``shifts + 1`` frames: the one whose ``overlap`` frames from there, after alignment, are
+   closest to the chain's last ``overlap`` frames (root-relative joints and root velocity). The
+   generator's draws of a class tend to step at the same frames of their window, so without a
+   shift the phase of the chain's end and of every candidate's start are much alike from seam
+   to seam (with the s34D export, chained 10 s walks slid their feet 1.93x as fast as real
+   walks unshifted, 1.77x with 8 frames of shift);
 2. the chosen window is turned about Z so that its heading (the hip line) over the overlap
    matches the chain's, and moved on the floor plane so that a foot that stands on the floor in
    both is where the chain's is (the contact-weighted mean ankle offset; the roots' mean offset
@@ -42,6 +46,7 @@ from ..skeletons import get_skeleton
 
 DEFAULT_OVERLAP = 8  # frames shared by two consecutive windows
 DEFAULT_CANDIDATES = 8  # draws per window to choose the best continuation from
+DEFAULT_SHIFTS = 8  # frames into a draw at which the chain may take it up
 MAX_FRAMES = 100_000
 
 
@@ -49,7 +54,8 @@ MAX_FRAMES = 100_000
 class Sequence:
     """A composed motion: ``joints (T, V, 3)`` metres (Z up) at ``fps``, ``labels (T,)`` class
     indices, ``bounds`` the ``[start, end)`` frames of each segment, ``seeds`` the seed of each
-    window in order, ``seams`` the ``[start, end)`` frames of each cross-fade."""
+    window in order, ``seams`` the ``[start, end)`` frames of each cross-fade, ``offsets`` the
+    frame of each window's draw at which the chain takes it up (0 for the first)."""
 
     joints: np.ndarray
     labels: np.ndarray
@@ -57,6 +63,7 @@ class Sequence:
     fps: float
     seeds: list[int]
     seams: list[tuple[int, int]]
+    offsets: list[int]
 
 
 def _decompose(j: np.ndarray, parents) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -177,6 +184,7 @@ def compose(
     overlap: int = DEFAULT_OVERLAP,
     candidates: int = DEFAULT_CANDIDATES,
     variation: bool = True,
+    shifts: int = DEFAULT_SHIFTS,
 ) -> Sequence:
     """Chain ``segments`` = ``[(class name or index, frames), ...]`` into one motion (see the
     module docstring). ``g`` is a :class:`~model_runtime.api.LoadedGenerator` whose output can be
@@ -196,11 +204,16 @@ def compose(
         raise ValueError(f"overlap: expected 1..{t // 2} frames (half of T = {t}), got {overlap}")
     if candidates < 1:
         raise ValueError(f"candidates: expected >= 1, got {candidates}")
+    if not 0 <= shifts <= t - 2 * overlap:
+        raise ValueError(
+            f"shifts: expected 0..{t - 2 * overlap} frames (T = {t} less twice the overlap), "
+            f"got {shifts}"
+        )
     if not g.places_in_metres:
         raise ValueError(f"{g.path.name}: compose needs a model whose output converts to metres")
     chain = _Chain(cfg.skeleton, overlap, float(cfg.fps))
     labels = np.zeros(total, np.int64)
-    bounds, used, seams = [], [], []
+    bounds, used, seams, offsets = [], [], [], []
     window, pos = 0, 0
     for label, n in segs:
         start = pos
@@ -210,17 +223,20 @@ def compose(
             raw = g.generate(np.full(len(seeds), label), seeds=seeds, psi=psi, variation=variation)
             wins = g.to_joints(raw).astype(np.float64)
             if window == 0:
-                best = 0
+                best, skip = 0, 0
                 aligned = wins[0]
             else:
-                options = chain.align(wins)
-                best = int(np.argmin([chain.mismatch(w) for w in options]))
-                aligned = options[best]
-            step = min(left, t if window == 0 else t - overlap)
+                scored = []
+                for s in range(shifts + 1):
+                    options = chain.align(wins[:, s:])
+                    scored += [(chain.mismatch(w), s, i, w) for i, w in enumerate(options)]
+                _, skip, best, aligned = min(scored, key=lambda o: o[0])
+            step = min(left, t if window == 0 else t - overlap - skip)
             if window:
                 seams.append((pos - chain.k, pos))
             chain.extend(aligned, step)
             used.append(seeds[best])
+            offsets.append(skip)
             left -= step
             pos += step
             window += 1
@@ -229,4 +245,4 @@ def compose(
     joints = chain.joints
     if seams and cfg.output == "bones" and cfg.plant_feet:
         joints = plant_feet(joints[None], cfg.fps, chain.names)[0]
-    return Sequence(joints.astype(np.float32), labels, bounds, float(cfg.fps), used, seams)
+    return Sequence(joints.astype(np.float32), labels, bounds, float(cfg.fps), used, seams, offsets)
