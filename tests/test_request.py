@@ -101,12 +101,17 @@ def test_a_sunk_draw_is_drawn_again(tmp_path):
 
 def test_the_bundled_model_stands():
     """Regression guard on the shipped weights: 20 draws per class at ψ 1, none sunk onto the
-    floor (the model before this one sank 30 % of its swordplay draws) or broken."""
+    floor (s32Z sank 30 % of its swordplay draws) or broken, and a class's draws not all moving
+    at the same frames of the window (timing lock: s34D 0.144 on these draws, s35C 0.064, real
+    test windows 0.011)."""
     from model_runtime import quality
+    from model_runtime.train.metrics.kinematics import timing_lock
 
     g = load_generator("default", backend="numpy")
     k = len(g.classes)
     labels = np.repeat(np.arange(k), 20)
     raw = g.generate(labels, seeds=np.arange(len(labels)), psi=1.0)
-    bad = quality.implausible(g.to_joints(raw))
+    joints = g.to_joints(raw)
+    bad = quality.implausible(joints)
     assert len(bad) <= 0.01 * len(labels), [g.classes[labels[i]] for i in bad]
+    assert timing_lock(joints, labels) < 0.1

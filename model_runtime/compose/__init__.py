@@ -15,8 +15,8 @@ overlap by ``overlap`` frames:
    closest to the chain's last ``overlap`` frames (root-relative joints and root velocity). The
    generator's draws of a class tend to step at the same frames of their window, so without a
    shift the phase of the chain's end and of every candidate's start are much alike from seam
-   to seam (with the s34D export, chained 10 s walks slid their feet 1.93x as fast as real
-   walks unshifted, 1.77x with 8 frames of shift);
+   to seam (24 chained 10 s walks slid their feet 1.93x as fast as real walks unshifted, 1.77x
+   with 8 frames of shift with the s34D export; 2.06x and 2.02x with s35C);
 2. the chosen window is turned about Z so that its heading (the hip line) over the overlap
    matches the chain's, and moved on the floor plane so that a foot that stands on the floor in
    both is where the chain's is (the contact-weighted mean ankle offset; the roots' mean offset
