@@ -1,7 +1,7 @@
 """Class-conditional MMD terms on the root's path and on the pose about it (options; the paper's
 loss has neither).
 
-Measured on the bundled model, split into the root's path over a window and the body's pose
+Measured on the s32Z export, split into the root's path over a window and the body's pose
 about the pelvis, MMD_a of the path was 3x its real-vs-real floor and of the pose 1.7x. The
 classes travelled by too little spread (generated walks 1.01 ± 0.11 m a window, real
 1.24 ± 0.37; basketball_dribble 0.05 ± 0.17 m against 0.25 ± 0.77). A critic trained on one CPU

@@ -13,8 +13,8 @@ both off by default: ``projection`` adds a class projection term to the critic's
 (:mod:`.motion_term`; logged as ``motion``), ``path_mmd_weight > 0`` a class-conditional MMD of
 the root's path (:mod:`.class_mmd`; ``path``), ``pose_mmd_weight > 0`` one of the pose about
 the pelvis (``pose``), ``timing_weight > 0`` a term against draws of a class that all move at
-the same frames (:mod:`.timing_term`; ``timing``) and ``sink_weight > 0`` a floor under the pelvis's
-height per class (:mod:`.sink_term`; ``sink``).
+the same frames (:mod:`.timing_term`; ``timing``) and ``sink_weight > 0`` a floor under the
+pelvis's height per class (:mod:`.sink_term`; ``sink``).
 
 Speed (same maths as the authors' loop, less work):
 - the fake batch for a D step is generated under ``no_grad`` (the authors back-propagate the D

@@ -1,6 +1,6 @@
 """The floor term of the generator loss: a body must not sink lower than its class ever does.
 
-Measured on the bundled model (100 draws per class, ψ 1), 30 % of swordplay draws and 18 % of
+Measured on the s32Z export (100 draws per class, ψ 1), 30 % of swordplay draws and 18 % of
 kick draws sink their pelvis to less than 0.2 m above the lowest joint, legs splayed flat on the
 floor (``model_runtime.quality.sink``); in the real windows of those classes it never gets
 below 0.53 and 0.35 m. Every bone keeps its length in such a draw, so neither the bone-length

@@ -2,7 +2,7 @@
 
 Real windows are cut anywhere in a take (every ``stride`` frames), so the phase of a step, a
 swing or a sit-down is uniform over a window's frames, and a class's mean pose frame by frame is
-nearly constant. Measured on the bundled model (``kinematics.timing_lock``, 200 draws per
+nearly constant. Measured on the s34D export (``kinematics.timing_lock``, 200 draws per
 class), the class's frame-by-frame mean explains 8-47 % of the pose's variance within windows
 (jump_reach 47 %, kick, drink and sit_stand 20 %), against 0-5 % for the real windows: the
 generator starts from a single frame and upsamples, so the window's boundaries time every draw
