@@ -55,7 +55,8 @@ def _kernel(a: torch.Tensor, b: torch.Tensor, widths: torch.Tensor) -> torch.Ten
 
 class ClassMMDTerm:
     """``L`` of a batch against real windows of the same classes, drawn per call; a subclass
-    gives the feature (:meth:`features`) and checks its input in :meth:`_check`."""
+    gives the feature (:meth:`features`) and checks its input before calling this ``__init__``,
+    which computes the real windows' features with it."""
 
     def __init__(self, real: torch.Tensor, labels: torch.Tensor, n_classes: int,
                  generator: torch.Generator | None = None):  # fmt: skip
