@@ -5,7 +5,12 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from model_runtime.train.class_mmd import PathMMDTerm, PoseMMDTerm, root_path  # noqa: E402
+from model_runtime.train.class_mmd import (  # noqa: E402
+    PathMMDTerm,
+    PoseMMDTerm,
+    TurnMMDTerm,
+    root_path,
+)
 
 ROOT = dict(root_mean=[0.0, 0.0, 0.5], root_scale=[0.1, 0.1, 0.2])
 
@@ -125,20 +130,85 @@ def test_a_held_out_clip_scores_low_and_swapped_or_frozen_poses_do_not(cmu):
 
 
 def test_the_pose_term_names_bad_input_and_the_trainer_logs_it(tmp_path, cmu):
-    from model_runtime.train import Trainer, TrainOptions
 
     x, y, parents, lengths = cmu["x"], cmu["y"], cmu["parents"], cmu["lengths"]
     with pytest.raises(ValueError, match=r"\(N, 3, T, V\)"):
         PoseMMDTerm(x[:, :2], y, 2, parents, lengths)
     with pytest.raises(ValueError, match="24 / 25 entries for 25 slots"):
         PoseMMDTerm(x, y, 2, parents[:24], lengths)
-    with pytest.raises(ValueError, match="pose_mmd_weight is for output 'bones'"):
-        TrainOptions(pose_mmd_weight=1.0)
+    _the_trainer_logs(tmp_path, "pose")
+
+
+def _sides():
+    from model_runtime.skeletons import get_skeleton
+
+    names = get_skeleton("ntu25").joint_names
+    return tuple(names.index(n) for n in ("HipLeft", "HipRight", "ShoulderLeft", "ShoulderRight"))
+
+
+def _heading(joints):
+    """``(N, T)`` radians: the horizontal direction of the hips' and shoulders' left-right line."""
+    hl, hr, sl, sr = _sides()
+    v = joints[:, :, hr] - joints[:, :, hl] + joints[:, :, sr] - joints[:, :, sl]
+    return np.arctan2(v[..., 1], v[..., 0])
+
+
+def test_the_turn_feature_is_the_turn_of_the_hips_and_shoulders_since_frame_0(cmu):
+    x, joints = cmu["x"], cmu["joints"]
+    term = TurnMMDTerm(x, cmu["y"], 2, cmu["parents"], cmu["lengths"], _sides())
+    f = term.features(x).reshape(len(x), 2, 32).numpy()
+    heading = _heading(joints)
+    want = heading - heading[:, :1]  # the angle turned since the first frame
+    assert np.allclose(np.hypot(f[:, 0], f[:, 1]), 1.0, atol=1e-5)
+    err = np.abs(np.angle(np.exp(1j * (np.arctan2(f[:, 1], f[:, 0]) - want))))
+    assert np.degrees(np.median(err)) < 1.0 and np.degrees(err.max()) < 10.0
+
+
+def test_a_held_out_clip_scores_low_and_windows_that_do_not_turn_do_not(cmu):
+    x, y, held = cmu["x"], cmu["y"], cmu["held"]
+    term = TurnMMDTerm(x[~held], y[~held], 2, cmu["parents"], cmu["lengths"], _sides(),
+                       generator=torch.Generator().manual_seed(5))  # fmt: skip
+    turn = np.degrees(np.abs(np.unwrap(_heading(cmu["joints"]), axis=1)[:, -1]
+                             - _heading(cmu["joints"])[:, 0]))  # fmt: skip
+    dribble = (y == 1).numpy()
+    assert np.median(turn[dribble]) > 3 * np.median(turn[~dribble])  # dribbles turn, walks not
+    h, hy = x[held], y[held]
+    # each frame's bone directions turned back about Z to the window's first heading: the same
+    # poses and path, without the turn
+    a = torch.from_numpy(_heading(cmu["joints"][held.numpy()]))
+    a = a - a[:, :1]
+    c, s_ = torch.cos(-a)[:, None, :, None], torch.sin(-a)[:, None, :, None]
+    still = h.clone()
+    dx, dy = h[:, 0:1, :, 1:], h[:, 1:2, :, 1:]
+    still[:, 0:1, :, 1:] = c * dx - s_ * dy
+    still[:, 1:2, :, 1:] = s_ * dx + c * dy
+    score = lambda a, b: np.mean([term(a, b).item() for _ in range(10)])  # noqa: E731
+    d = hy == 1
+    real, stopped = score(h[d], hy[d]), score(still[d], hy[d])
+    assert abs(real) < 0.15  # another dribble: near the real-vs-real floor
+    assert stopped > abs(real) + 0.1  # the same dribble, never turning
+    assert score(h[~d], 1 - hy[~d]) > abs(real) + 0.1  # a walk's heading called dribbling
+
+
+def _the_trainer_logs(tmp_path, key):
+    """The ``key`` term (pose, turn) needs a bone output and a weight >= 0; with one, the
+    trainer builds it and logs its value."""
     from model_support import tiny_trainer_setup
 
+    from model_runtime.train import Trainer, TrainOptions
+
+    option = f"{key}_mmd_weight"
+    with pytest.raises(ValueError, match=f"{option} is for output 'bones'"):
+        TrainOptions(**{option: 1.0})
+    with pytest.raises(ValueError, match=f"{option}: expected >= 0"):
+        TrainOptions(**{option: -1.0}, output="bones")
     data, kw = tiny_trainer_setup(tmp_path)
-    opts = TrainOptions(**kw, batch=8, output="bones", root_velocity=True, pose_mmd_weight=1.0)
+    opts = TrainOptions(**kw, batch=8, output="bones", root_velocity=True, **{option: 1.0})
     tr = Trainer(opts, data=data, log=lambda *a: None)
-    assert tr.pose_term.widths.shape == (2, 3)
+    assert getattr(tr, f"{key}_term").widths.shape == (2, 3)
     rec = tr.g_step()
-    assert "pose" in rec and np.isfinite(rec["pose"])
+    assert key in rec and np.isfinite(rec[key])
+
+
+def test_the_turn_term_needs_a_bone_output_and_the_trainer_logs_it(tmp_path):
+    _the_trainer_logs(tmp_path, "turn")

@@ -15,7 +15,9 @@ from model_runtime.train.metrics.kinematics import (
     hip_width,
     mean_acceleration,
     motion_profile_deviation,
+    net_turn,
     root_speed,
+    spread_lock,
     timing_lock,
 )
 from model_runtime.train.metrics.mmd import authors_mmd, bandwidths, mmd_rbf, per_class_mmd
@@ -187,6 +189,48 @@ def test_timing_lock_is_1_for_draws_in_step_and_near_0_for_random_phases():
     assert timing_lock(in_step[:3], np.array([0, 0, 1])) == pytest.approx(1.0)
 
 
+def test_spread_lock_sees_draws_in_step_that_a_mirror_coin_hides_from_the_timing_lock():
+    rng = np.random.default_rng(4)
+    labels = np.arange(400) % 2
+    in_step = _swinging(np.zeros(400) + 0.3)
+    # half the draws half a cycle later (a left step and its mirror, a right step): the mean
+    # cancels, the products do not
+    two_groups = _swinging(0.3 + np.pi * (np.arange(400) // 2 % 2))
+    assert abs(timing_lock(two_groups, labels)) < 0.01  # -1 / (n - 1): pairs only
+    assert spread_lock(two_groups, labels) == pytest.approx(1.0)
+    assert spread_lock(in_step, labels) == pytest.approx(1.0)
+    random = _swinging(rng.uniform(0, 2 * np.pi, 400))
+    assert abs(spread_lock(random, labels)) < 0.02
+    # a known share: random phases, but every draw's swing scaled up over the window's second
+    # half, at the same frames in every draw
+    grow = random.copy()
+    grow[:, 16:] *= 2.0
+    assert spread_lock(grow, labels) > 0.2 > abs(timing_lock(grow, labels))
+    # chunking does not change the estimate; a class with one window is left out
+    assert spread_lock(random[:40], labels[:40], chunk=3) == pytest.approx(
+        spread_lock(random[:40], labels[:40]), rel=1e-9, abs=1e-12
+    )
+    assert spread_lock(in_step[:3], np.array([0, 0, 1])) == pytest.approx(1.0)
+
+
+def test_net_turn_sums_the_heading_frame_by_frame():
+    sk = get_skeleton("ntu25")
+    sides = [
+        sk.joint_names.index(n) for n in ("HipLeft", "HipRight", "ShoulderLeft", "ShoulderRight")
+    ]
+    j = rigid_walk(n=3, t=41, speed=0.5)
+    centre = j[:, :, :1].copy()
+    turned = np.radians(np.array([0.0, 90.0, 400.0]))[:, None] * np.linspace(0, 1, 41)  # (N, T)
+    c, s = np.cos(turned)[..., None], np.sin(turned)[..., None]
+    off = j - centre
+    x, y = off[..., 0].copy(), off[..., 1].copy()
+    off[..., 0], off[..., 1] = c * x - s * y, s * x + c * y  # about the vertical through the pelvis
+    got = net_turn(centre + off, *sides)
+    assert got == pytest.approx([0.0, 90.0, 400.0], abs=1e-6)  # a full circle is not 0
+    back = np.concatenate([(centre + off)[1:2], (centre + off)[1:2, ::-1]], axis=1)
+    assert net_turn(back, *sides) == pytest.approx([0.0], abs=1e-6)  # there and back nets out
+
+
 def test_registry_runs_every_metric_with_a_classifier_stand_in():
     rng = np.random.default_rng(6)
     ref, cmp_ = clips(rng, 40), clips(rng, 40)
@@ -213,7 +257,7 @@ def test_registry_runs_every_metric_with_a_classifier_stand_in():
     for key in ("mmd_a", "mmd_s", "mmd_a_authors", "fid", "accuracy", "diversity",
                 "multimodality", "bone_cv_pct", "foot_skate", "hip_width", "hip_width_err_pct",
                 "broken_pct", "sunk_pct", "sunk_pct_real", "accel", "accel_ratio", "penetration", "root_speed_ratio/0",
-                "profile_dev", "profile_dev_real", "timing_lock", "timing_lock_real"):  # fmt: skip
+                "profile_dev", "profile_dev_real", "timing_lock", "timing_lock_real", "spread_lock", "spread_lock_real", "turn_deg", "turn_deg_real", "turn_ratio/0", "turn_ratio_worst"):  # fmt: skip
         assert np.isfinite(res[key]), key
     with pytest.raises(ValueError, match="unknown metric"):
         calc_metric("nope", ctx)

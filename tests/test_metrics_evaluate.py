@@ -34,8 +34,9 @@ def test_evaluate_command_rows_and_json(tmp_path):
     from train_support import opts
 
     from model_runtime.train import Trainer
-    from model_runtime.train.evaluate import main
+    from model_runtime.train.evaluate import load_npz, main
     from model_runtime.train.export import export_generator
+    from model_runtime.train.pictures import read_png_size
 
     o = opts(tmp_path, steps=4)
     Trainer(o, log=lambda *_: None).run(progress=False)
@@ -46,8 +47,10 @@ def test_evaluate_command_rows_and_json(tmp_path):
     args = ["--data", o.data, "--split", "test", "--model", str(model), "--name", "kinetic",
             "--model", str(Path(ob.out) / "last.pt"), "--name", "cgan",
             "--classifier", str(tmp_path / "clf.pt"), "--classifier-epochs", "2",
-            "--out", str(out), "--threads", "1"]  # fmt: skip
+            "--out", str(out), "--threads", "1", "--timing-sheet", str(tmp_path / "t.png")]  # fmt: skip
     assert main(args) == 0
+    w, h = read_png_size(tmp_path / "t.png")  # a cell per class, two a row
+    assert w > 800 and h > 100 * ((len(load_npz(o.data)["class_names"]) + 1) // 2)
     res = json.loads(out.read_text())
     names = [r["name"] for r in res["rows"]]
     assert names == ["real train vs test (floor)", "kinetic", "cgan"]

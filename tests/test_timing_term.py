@@ -90,3 +90,25 @@ def test_bad_input_is_named_and_the_trainer_logs_the_term(tmp_path, cmu):
     tr = Trainer(opts, data=data, log=lambda *a: None)
     rec = tr.g_step()
     assert "timing" in rec and np.isfinite(rec["timing"])
+
+
+def test_the_trainer_scores_the_draws_before_the_mirror_coin(tmp_path):
+    """With ``--mirror-draws`` the timing term sees G's draws as drawn: the coin turns a step of
+    the left foot at the same frames in every draw into two groups that cancel in the mean."""
+    from train_support import opts
+
+    from model_runtime.train import Trainer
+
+    tr = Trainer(opts(tmp_path, output="bones", mirror_draws=True, timing_weight=1.0),
+                 log=lambda *_: None)  # fmt: skip
+    term = tr.timing_term
+    torch.manual_seed(11)
+    _, y = tr._batch()
+    z = torch.randn(y.shape[0], tr.latent)
+    with torch.no_grad():
+        drawn = tr.G(z, y)
+        mirrored = tr.fakes(z, y)
+    as_drawn, as_mirrored = term(drawn, y).item(), term(mirrored, y).item()
+    assert abs(as_drawn - as_mirrored) > 1e-3  # the coin changes what the term would see
+    torch.manual_seed(11)
+    assert tr.g_step()["timing"] == pytest.approx(as_drawn, rel=1e-5, abs=1e-7)

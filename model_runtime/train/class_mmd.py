@@ -8,7 +8,7 @@ classes travelled by too little spread (generated walks 1.01 ± 0.11 m a window,
 core corrects that slowly; a fixed kernel's MMD of a small feature is a useful gradient (Li et
 al. 2015; Dziugaite et al. 2015).
 
-With ``path_mmd_weight = λ > 0`` (``pose_mmd_weight``) the generator step adds ``λ L``:
+With ``path_mmd_weight = λ > 0`` (``pose_mmd_weight``, ``turn_mmd_weight``) the generator step adds ``λ L``:
 
 ``L = mean_c MMD^2_u(F(G(z, c)), F(x_c))``
 
@@ -18,6 +18,9 @@ With ``path_mmd_weight = λ > 0`` (``pose_mmd_weight``) the generator step adds 
 - the pose feature (:class:`PoseMMDTerm`) is every joint's offset from the pelvis in metres,
   ``(3, T, V - 1)`` flattened, by forward kinematics of the bone output's unit directions with
   the canonical bone lengths (``offset_v = sum_u A[v, u] l_u d_u``);
+- the turn feature (:class:`TurnMMDTerm`, ``turn_mmd_weight``) is the angle the body has turned
+  since the first frame, in each frame (its cosine and sine; the heading of the hips and
+  shoulders), ``(2, T)`` flattened;
 - for every class ``c`` present in the fake batch, ``REAL_PER_CLASS`` real windows of the class
   are drawn afresh (without replacement), and the unbiased MMD^2 of the batch's windows of
   ``c`` against them is taken with a sum of RBF kernels at 0.5, 1 and 2 times the class's median
@@ -129,6 +132,35 @@ class PoseMMDTerm(ClassMMDTerm):
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         return (x @ self.reach.T).flatten(1)  # (N, 3, T, V - 1) m -> (N, F)
+
+
+class TurnMMDTerm(ClassMMDTerm):
+    """The MMD of the body's turn over the window: per frame, the horizontal direction of the
+    line from the left hip and shoulder to the right ones (the two hip and two shoulder offsets
+    from the pelvis by forward kinematics) relative to the first frame's, as the cosine and sine
+    of the angle turned since; ``(2, T)`` flattened, the same whichever way the window faces.
+
+    Measured on the s35C export, its draws hardly turn: the median net turn of a window was
+    3-4 degrees for swordplay, punch_box and basketball_dribble against 44, 31 and 13 for the
+    real train windows (martial_arts 8 against 30, dance 11 against 27). The pose MMD sees the
+    heading only as a part of 3 x 32 x 24 values; this feature is the heading alone."""
+
+    def __init__(self, real: torch.Tensor, labels: torch.Tensor, n_classes: int, parents,
+                 bone_lengths, sides: tuple[int, int, int, int],
+                 generator: torch.Generator | None = None):  # fmt: skip
+        reach = bone_reach(real, parents, bone_lengths)
+        hip_l, hip_r, shoulder_l, shoulder_r = sides
+        # (V,): (right hip - left hip) + (right shoulder - left shoulder) = x @ line
+        self.line = reach[hip_r] - reach[hip_l] + reach[shoulder_r] - reach[shoulder_l]
+        super().__init__(real, labels, n_classes, generator)
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        v = x[:, :2] @ self.line  # (N, 2, T) m
+        u = v / v.norm(dim=1, keepdim=True).clamp(min=1e-4)
+        u0 = u[:, :, :1]  # the first frame's heading: the feature is the turn from it
+        cos = u0[:, 0] * u[:, 0] + u0[:, 1] * u[:, 1]
+        sin = u0[:, 0] * u[:, 1] - u0[:, 1] * u[:, 0]
+        return torch.cat([cos, sin], dim=1)  # (N, 2T)
 
 
 def bone_reach(real: torch.Tensor, parents, bone_lengths) -> torch.Tensor:

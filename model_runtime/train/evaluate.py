@@ -54,6 +54,9 @@ COLUMNS = [
     ("root_speed_ratio_worst", "Root speed / real (worst class)", "{:.2f}"),
     ("profile_dev", "Profile dev.", "{:.3f}"),
     ("timing_lock", "Timing lock", "{:.3f}"),
+    ("spread_lock", "Spread lock", "{:.3f}"),
+    ("turn_deg", "Net turn (deg, median)", "{:.1f}"),
+    ("turn_ratio_worst", "Turn / real (worst class)", "{:.2f}"),
 ]
 
 
@@ -247,6 +250,33 @@ def comparison_sheet(data: dict, model: str, out: str | Path, per_class: int = 2
     return img
 
 
+def timing_sheet(data: dict, model: str, out: str | Path, per_class: int = 100,
+                 split: str = "test", psi: float = 1.0, seed: int = 0) -> np.ndarray:  # fmt: skip
+    """PNG (:mod:`.timing_sheet`): the timing lock of ``model`` against ``data``'s ``split``
+    windows (``load_npz``),
+    ``per_class`` generated draws of each class (seeds ``seed`` …) and as many of its real
+    windows at most, spread over the split."""
+    from .pictures import write_png
+    from .timing_sheet import timing_image
+
+    names = list(data["class_names"])
+    lo, hi = data["norm_min"], data["norm_max"]
+    labels = np.repeat(np.arange(len(names)), per_class)
+    gen, _ = generate_clips(model, labels, psi=psi, seed=seed, norm=(lo, hi))
+    sel = np.flatnonzero(data["split"] == split)
+    real, fake = [], []
+    for c in range(len(names)):
+        pool = sel[data["y"][sel] == c]
+        if len(pool) < 2:
+            raise ValueError(f"{split} split: class {names[c]!r} has {len(pool)} windows, need 2")
+        pick = pool[np.linspace(0, len(pool) - 1, min(per_class, len(pool))).round().astype(int)]
+        real.append(to_metres(data["x"][np.unique(pick)], lo, hi))
+        fake.append(to_metres(gen[labels == c], lo, hi))
+    img = timing_image(real, fake, names)
+    write_png(out, img)
+    return img
+
+
 def markdown_table(rows: list[dict]) -> str:
     head = "| model | " + " | ".join(c[1] for c in COLUMNS) + " |"
     sep = "|---|" + "---|" * len(COLUMNS)
@@ -339,10 +369,19 @@ def main(argv=None) -> int:
     p.add_argument(
         "--sheet", default="", help="also write a real-vs-generated PNG of the first --model"
     )
+    p.add_argument(
+        "--timing-sheet",
+        default="",
+        help="also write a PNG of the first --model's timing lock against the split's windows",
+    )
     args = p.parse_args(argv)
     if args.sheet and args.model:
         comparison_sheet(load_npz(args.data), args.model[0], args.sheet, split=args.split)
         print(f"wrote {args.sheet}")
+    if args.timing_sheet and args.model:
+        timing_sheet(load_npz(args.data), args.model[0], args.timing_sheet,
+                     per_class=args.max_per_class, split=args.split, psi=args.psi)  # fmt: skip
+        print(f"wrote {args.timing_sheet}")
     res = evaluate(args)
     table = markdown_table(res["rows"])
     print(table)

@@ -12,7 +12,8 @@ both off by default: ``projection`` adds a class projection term to the critic's
 ``motion_weight > 0`` per-class motion statistics matched to the real windows'
 (:mod:`.motion_term`; logged as ``motion``), ``path_mmd_weight > 0`` a class-conditional MMD of
 the root's path (:mod:`.class_mmd`; ``path``), ``pose_mmd_weight > 0`` one of the pose about
-the pelvis (``pose``), ``timing_weight > 0`` a term against draws of a class that all move at
+the pelvis (``pose``), ``turn_mmd_weight > 0`` one of the body's heading (``turn``),
+``timing_weight > 0`` a term against draws of a class that all move at
 the same frames (:mod:`.timing_term`; ``timing``) and ``sink_weight > 0`` a floor under the
 pelvis's height per class (:mod:`.sink_term`; ``sink``).
 
@@ -61,6 +62,7 @@ PROGRESS_KEYS = (
     "motion",
     "path",
     "pose",
+    "turn",
     "sink",
     "timing",
 )
@@ -237,6 +239,7 @@ class Trainer:
         self.motion_term = self._motion_term() if opts.motion_weight > 0 else None
         self.path_term = self._path_term() if opts.path_mmd_weight > 0 else None
         self.pose_term = self._pose_term() if opts.pose_mmd_weight > 0 else None
+        self.turn_term = self._turn_term() if opts.turn_mmd_weight > 0 else None
         self.sink_term = self._sink_term() if opts.sink_weight > 0 else None
         self.timing_term = self._timing_term() if opts.timing_weight > 0 else None
         self.g_terms = self._g_terms()
@@ -304,6 +307,15 @@ class Trainer:
         parents = skeleton_for_joints(self.x.shape[3]).parents
         return PoseMMDTerm(self.x, self.y, len(self.data["class_names"]), parents,
                            self.data["body"]["bone_lengths"])  # fmt: skip
+
+    def _turn_term(self):
+        from .class_mmd import TurnMMDTerm
+
+        sk = skeleton_for_joints(self.x.shape[3])
+        sides = tuple(sk.joint_names.index(n)
+                      for n in ("HipLeft", "HipRight", "ShoulderLeft", "ShoulderRight"))  # fmt: skip
+        return TurnMMDTerm(self.x, self.y, len(self.data["class_names"]), sk.parents,
+                           self.data["body"]["bone_lengths"], sides)  # fmt: skip
 
     def _timing_term(self):
         from .timing_term import TimingTerm
@@ -396,8 +408,10 @@ class Trainer:
 
     def fakes(self, z: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         """``G(z, y)``, with half the draws mirrored when the model mirrors its draws."""
-        fake = self.G(z, y)
-        return fake if self.mirror is None else self.mirror.random(fake)
+        return self._mirrored(self.G(z, y))
+
+    def _mirrored(self, drawn: torch.Tensor) -> torch.Tensor:
+        return drawn if self.mirror is None else self.mirror.random(drawn)
 
     def d_step(self) -> dict[str, float]:
         real, y = self._batch()
@@ -432,15 +446,16 @@ class Trainer:
         for m in frozen:
             m.requires_grad_(False)
         try:
-            fake = self.fakes(z, y)
+            drawn = self.G(z, y)
+            fake = self._mirrored(drawn)
             loss = -self.critic(fake, y).mean()
             rec = {"g_loss": loss.item()}
             if self.aux is not None:
                 ce = self.aux.generator_loss(fake, y)
                 rec["aux_g"] = ce.item()
                 loss = loss + self.opts.aux_weight * ce
-            for key, term, weight in self.g_terms:
-                value = term(fake, y)
+            for key, term, weight, as_drawn in self.g_terms:
+                value = term(drawn if as_drawn else fake, y)
                 rec[key] = value.item()
                 loss = loss + weight * value
             self.optG.zero_grad(set_to_none=True)
@@ -455,17 +470,22 @@ class Trainer:
         return rec
 
     def _g_terms(self) -> list:
-        """``(log key, term(fake, y), weight)`` of every optional term of ``L_G`` in use."""
+        """``(log key, term(fake, y), weight, as_drawn)`` of every optional term of ``L_G`` in
+        use. A term ``as_drawn`` sees G's draws before the mirror coin (``TrainOptions.
+        mirror_draws``): the timing term, because mirroring half the draws hides a lock of the
+        body's left-right motion (a step of the left foot at the same frames in every draw, and
+        its mirror, a step of the right, cancel in the class's mean)."""
         o = self.opts
         terms = [
-            ("bone", self.bone_term and (lambda f, y: self.bone_term(f)), o.bone_weight),
-            ("motion", self.motion_term, o.motion_weight),
-            ("path", self.path_term, o.path_mmd_weight),
-            ("pose", self.pose_term, o.pose_mmd_weight),
-            ("sink", self.sink_term, o.sink_weight),
-            ("timing", self.timing_term, o.timing_weight),
+            ("bone", self.bone_term and (lambda f, y: self.bone_term(f)), o.bone_weight, False),
+            ("motion", self.motion_term, o.motion_weight, False),
+            ("path", self.path_term, o.path_mmd_weight, False),
+            ("pose", self.pose_term, o.pose_mmd_weight, False),
+            ("turn", self.turn_term, o.turn_mmd_weight, False),
+            ("sink", self.sink_term, o.sink_weight, False),
+            ("timing", self.timing_term, o.timing_weight, True),
         ]
-        return [(k, t, w) for k, t, w in terms if t is not None]
+        return [term for term in terms if term[1] is not None]
 
     @torch.no_grad()
     def _update_ema(self) -> None:

@@ -64,6 +64,10 @@ class TrainOptions:
     # weight of a class-conditional MMD of the pose about the pelvis (every joint's offset from
     # it, by forward kinematics) against real windows in L_G (.class_mmd; a bone output; 0 = off)
     pose_mmd_weight: float = 0.0
+    # weight of a class-conditional MMD of the body's heading over the window (its horizontal
+    # hip and shoulder line, frame by frame) against real windows in L_G (.class_mmd; a bone
+    # output; 0 = off)
+    turn_mmd_weight: float = 0.0
     # weight of the timing term in L_G (.timing_term: a class's draws may not all move at the
     # same frames of the window, as real windows, cut anywhere in a take, do not; a bone output)
     timing_weight: float = 0.0
@@ -128,6 +132,12 @@ class TrainOptions:
             )
         if self.pose_mmd_weight > 0 and self.output != "bones":
             raise ValueError("TrainOptions.pose_mmd_weight is for output 'bones'")
+        if not self.turn_mmd_weight >= 0:
+            raise ValueError(
+                f"TrainOptions.turn_mmd_weight: expected >= 0, got {self.turn_mmd_weight}"
+            )
+        if self.turn_mmd_weight > 0 and self.output != "bones":
+            raise ValueError("TrainOptions.turn_mmd_weight is for output 'bones'")
         if not self.timing_weight >= 0:
             raise ValueError(f"TrainOptions.timing_weight: expected >= 0, got {self.timing_weight}")
         if self.timing_weight > 0 and self.output != "bones":

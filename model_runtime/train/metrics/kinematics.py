@@ -27,6 +27,17 @@
   over classes. Real windows are cut anywhere in a take, so the phase of a step or a swing is
   uniform over the window's frames and the share is near 0; a generator whose draws of a class
   all step, sit or swing at the same frames of the window shows it here.
+- Spread lock (the timing lock of second order): the same share for the pose's products
+  ``p(t) p(t)^T`` in place of ``p(t)``. A model that mirrors half its draws can hide a lock from
+  the timing lock: a step of the left foot at the same frames in every draw and its mirror, a
+  step of the right, cancel in the mean, but not in the products (both halves open and close
+  their legs at the same frames). Real windows cut anywhere give near 0; clips padded at their
+  end to the window length (short takes held at their last frame) do not.
+
+- Net turn: how far the body's heading (the horizontal line from the left hip and shoulder to
+  the right ones) has turned between a window's first and last frame, in degrees, summed frame
+  by frame so that a full circle is 360 and not 0. Real swordplay, boxing and martial-arts
+  windows turn by tens of degrees; a generator that keeps every draw facing one way does not.
 
 Shapes: joints ``(N, T, V, 3)`` in metres, Z up.
 """
@@ -46,6 +57,10 @@ __all__ = [
     "root_speed",
     "motion_profile_deviation",
     "timing_lock",
+    "spread_lock",
+    "centred_pose",
+    "main_pose_direction",
+    "net_turn",
 ]
 
 BROKEN_REACH_M = 1.3  # a joint farther than this from the pelvis: no human body (real max ~1.1)
@@ -143,23 +158,75 @@ def motion_profile_deviation(joints: np.ndarray, labels: np.ndarray) -> float:
     return float(np.mean(devs))
 
 
+def centred_pose(joints: np.ndarray) -> np.ndarray:
+    """``(N, T, F)``, F = 3 (V - 1): every joint's offset from the pelvis (joint 0), less its mean
+    over the window: the pose's motion within each window, which the timing lock looks at."""
+    j = np.asarray(joints, dtype=np.float64)
+    pose = (j[:, :, 1:] - j[:, :, :1]).reshape(len(j), j.shape[1], -1)
+    return pose - pose.mean(axis=1, keepdims=True)
+
+
+def main_pose_direction(joints: np.ndarray) -> np.ndarray:
+    """``(F,)`` unit vector: the direction of :func:`centred_pose` (over all windows and frames
+    of ``joints``) with the most variance, its first principal axis; its sign makes its largest
+    component positive, so it does not flip between calls."""
+    pose = centred_pose(joints).reshape(-1, 3 * (np.shape(joints)[2] - 1))
+    _, _, vt = np.linalg.svd(pose, full_matrices=False)
+    d = vt[0]
+    return d if d[np.argmax(np.abs(d))] > 0 else -d
+
+
+def _class_poses(joints: np.ndarray, labels: np.ndarray):
+    """:func:`centred_pose` of each class's windows ``(n, T, F)``, for classes with n >= 2."""
+    pose, labels = centred_pose(joints), np.asarray(labels)
+    for c in np.unique(labels):
+        if (labels == c).sum() >= 2:
+            yield pose[labels == c]
+
+
 def timing_lock(joints: np.ndarray, labels: np.ndarray) -> float:
     """Mean over classes of the share of the pose's variance within windows that the class's
     frame-by-frame mean pose explains (see the module docstring); ``labels (N,)``. A class with
     fewer than two clips is left out."""
-    j = np.asarray(joints, dtype=np.float64)
-    pose = (j[:, :, 1:] - j[:, :, :1]).reshape(len(j), j.shape[1], -1)  # (N, T, F)
-    pose -= pose.mean(axis=1, keepdims=True)
-    labels = np.asarray(labels)
     shares = []
-    for c in np.unique(labels):
-        p = pose[labels == c]
+    for p in _class_poses(joints, labels):
         n = len(p)
-        if n < 2:
-            continue
         total = (p * p).sum()
         s = p.sum(axis=0)  # (T, F)
         # |mean(t)|^2 from pairs i != j only: (|sum_i p_i|^2 - sum_i |p_i|^2) / (n (n - 1))
         locked = ((s * s).sum() - total) / (n * (n - 1))
         shares.append(locked / max(total / n, 1e-12))
     return float(np.mean(shares)) if shares else 0.0
+
+
+def spread_lock(joints: np.ndarray, labels: np.ndarray, chunk: int = 16) -> float:
+    """The timing lock of second order (see the module docstring), ``labels (N,)``, from pairs
+    of different windows only: with ``K_ij(t, s) = (p_i(t) . p_j(s))^2`` the inner product of
+    two windows' centred products is ``sum_t K_ij(t, t) - (1/T) sum_ts K_ij(t, s)``. A class with
+    fewer than two clips is left out."""
+    t = np.shape(joints)[1]
+    shares = []
+    for p in _class_poses(joints, labels):
+        n = len(p)
+        inner = np.empty((n, n))
+        for i in range(0, n, chunk):
+            k = np.einsum("itf,jsf->ijts", p[i : i + chunk], p) ** 2  # (chunk, n, T, T)
+            inner[i : i + chunk] = np.einsum("ijtt->ij", k) - k.sum(axis=(2, 3)) / t
+        own = np.trace(inner)
+        shares.append(((inner.sum() - own) / (n * (n - 1))) / max(own / n, 1e-12))
+    return float(np.mean(shares)) if shares else 0.0
+
+
+def net_turn(
+    joints: np.ndarray, hip_l: int, hip_r: int, shoulder_l: int, shoulder_r: int
+) -> np.ndarray:
+    """``(N,)`` degrees, at least 0: how far each window's heading has turned from its first
+    frame to its last (see the module docstring), the turn between consecutive frames summed
+    with its sign, so that turning back and forth nets out and a full circle is 360."""
+    j = np.asarray(joints, dtype=np.float64)
+    line = (
+        j[:, :, hip_r, :2] - j[:, :, hip_l, :2] + j[:, :, shoulder_r, :2] - j[:, :, shoulder_l, :2]
+    )
+    a = np.arctan2(line[..., 1], line[..., 0])  # (N, T) heading of the line
+    step = np.angle(np.exp(1j * np.diff(a, axis=1)))  # (N, T - 1) in (-pi, pi]
+    return np.degrees(np.abs(step.sum(axis=1)))

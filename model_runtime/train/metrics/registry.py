@@ -163,7 +163,9 @@ def kinematics(ctx: EvalContext) -> dict:
     broken and sunk draws (the reference's sunk share too), mean acceleration, foot skating and
     ground penetration with their ratios to the reference, how steady the motion is over the
     window (the motion profile deviation, and the reference's), how much the draws of a class
-    share their timing within the window (the timing lock, and the reference's), and per class the root speed against the reference's."""
+    share their timing within the window (the timing lock and the spread lock, and the reference's),
+    how far they turn (the median net turn, the reference's, and per class the ratio of the two)
+    and per class the root speed against the reference's."""
     names = get_skeleton(ctx.skeleton).joint_names
     out: dict = {}
     j, r = ctx.joints(), ctx.joints("ref")
@@ -172,6 +174,21 @@ def kinematics(ctx: EvalContext) -> dict:
         out["hip_width"] = _kin.hip_width(j, *hips)
         real = _kin.hip_width(r, *hips)
         out["hip_width_err_pct"] = 100.0 * abs(out["hip_width"] - real) / real
+    sides = ("HipLeft", "HipRight", "ShoulderLeft", "ShoulderRight")
+    if all(n in names for n in sides):
+        idx = [names.index(n) for n in sides]
+        turn, turn_ref = _kin.net_turn(j, *idx), _kin.net_turn(r, *idx)
+        out["turn_deg"], out["turn_deg_real"] = float(np.median(turn)), float(np.median(turn_ref))
+        turns = {}
+        for c in np.unique(ctx.ref_y):
+            mine = turn[ctx.clips_y == c]
+            if len(mine):  # medians: a few windows that spin do not make a class
+                turns[int(c)] = float(
+                    np.median(mine) / max(np.median(turn_ref[ctx.ref_y == c]), 1.0)
+                )
+                out[f"turn_ratio/{int(c)}"] = turns[int(c)]
+        if turns:  # the class farthest from its real turn, either way
+            out["turn_ratio_worst"] = max(turns.values(), key=lambda v: abs(np.log(max(v, 1e-9))))
     out["broken_pct"] = 100.0 * _kin.broken_rate(j)
     out["sunk_pct"] = 100.0 * _kin.sunk_rate(j)
     out["sunk_pct_real"] = 100.0 * _kin.sunk_rate(r)
@@ -187,6 +204,8 @@ def kinematics(ctx: EvalContext) -> dict:
     out["profile_dev_real"] = _kin.motion_profile_deviation(r, ctx.ref_y)
     out["timing_lock"] = _kin.timing_lock(j, ctx.clips_y)
     out["timing_lock_real"] = _kin.timing_lock(r, ctx.ref_y)
+    out["spread_lock"] = _kin.spread_lock(j, ctx.clips_y)
+    out["spread_lock_real"] = _kin.spread_lock(r, ctx.ref_y)
     speeds, speeds_ref = _kin.root_speed(j, ctx.fps), _kin.root_speed(r, ctx.fps)
     for c in np.unique(ctx.ref_y):
         mine = speeds[ctx.clips_y == c]
