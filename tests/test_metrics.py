@@ -257,8 +257,11 @@ def test_registry_runs_every_metric_with_a_classifier_stand_in():
     for key in ("mmd_a", "mmd_s", "mmd_a_authors", "fid", "accuracy", "diversity",
                 "multimodality", "bone_cv_pct", "foot_skate", "hip_width", "hip_width_err_pct",
                 "broken_pct", "sunk_pct", "sunk_pct_real", "accel", "accel_ratio", "penetration", "root_speed_ratio/0",
-                "profile_dev", "profile_dev_real", "timing_lock", "timing_lock_real", "spread_lock", "spread_lock_real", "turn_deg", "turn_deg_real", "turn_ratio/0", "turn_ratio_worst"):  # fmt: skip
+                "profile_dev", "profile_dev_real", "timing_lock", "timing_lock_real", "spread_lock", "spread_lock_real", "turn_deg", "turn_deg_real", "turn_ratio/0", "turn_ratio_worst", "accuracy/0", "accuracy_worst"):  # fmt: skip
         assert np.isfinite(res[key]), key
+    hit = embed(cmp_)[1].argmax(1) == y  # per class: that class's share of hits
+    assert [res["accuracy/0"], res["accuracy/1"]] == [hit[y == 0].mean(), hit[y == 1].mean()]
+    assert res["accuracy_worst"] == min(hit[y == 0].mean(), hit[y == 1].mean())
     with pytest.raises(ValueError, match="unknown metric"):
         calc_metric("nope", ctx)
     no_clf = EvalContext(ref=ref, ref_y=y, clips=cmp_, clips_y=y, norm_min=-2.0, norm_max=2.0)

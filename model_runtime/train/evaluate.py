@@ -39,6 +39,7 @@ COLUMNS = [
     ("mmd_s_authors", "MMD_s (authors' script)", "{:.4f}"),
     ("fid", "FID", "{:.2f}"),
     ("accuracy", "Accuracy", "{:.3f}"),
+    ("accuracy_worst", "Accuracy (worst class)", "{:.3f}"),
     ("diversity", "Diversity", "{:.2f}"),
     ("multimodality", "Multimodality", "{:.2f}"),
     ("bone_cv_pct", "Bone-length CV %", "{:.2f}"),

@@ -122,9 +122,15 @@ def fid(ctx: EvalContext) -> dict:
 
 @register_metric
 def accuracy(ctx: EvalContext) -> dict:
-    """Share of compared clips the classifier assigns to their (conditioning) class."""
+    """Share of compared clips the classifier assigns to their (conditioning) class, over all
+    and per class (``accuracy/c``), and the class recognised least (``accuracy_worst``)."""
     _, logits = ctx.features("clips")
-    return {"accuracy": float((logits.argmax(1) == ctx.clips_y).mean())}
+    hit = logits.argmax(1) == ctx.clips_y
+    out = {"accuracy": float(hit.mean())}
+    for c in np.unique(ctx.clips_y):
+        out[f"accuracy/{int(c)}"] = float(hit[ctx.clips_y == c].mean())
+    out["accuracy_worst"] = min(v for k, v in out.items() if k.startswith("accuracy/"))
+    return out
 
 
 @register_metric
