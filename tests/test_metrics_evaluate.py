@@ -58,6 +58,11 @@ def test_evaluate_command_rows_and_json(tmp_path):
     assert floor["n"] == kin["n"] == cg["n"] == sum(res["compared_per_class"].values())
     # an untrained generator is far from the data; the real train windows are close
     assert kin["mmd_s"] > floor["mmd_s"] and kin["fid"] > floor["fid"]
+    # the floor's recognition is the classifier's on the held-out windows, per class too
+    assert floor["accuracy"] == pytest.approx(res["classifier"]["accuracy_real"])
+    per_class = [v for k, v in floor.items() if k.startswith("accuracy/")]
+    assert len(per_class) == len(np.unique(load_npz(o.data)["y"]))
+    assert floor["accuracy_worst"] == min(per_class) <= floor["accuracy"] <= max(per_class)
     assert "| kinetic |" in res["table_markdown"]
     assert (tmp_path / "clf.pt").exists()
 

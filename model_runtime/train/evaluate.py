@@ -318,7 +318,8 @@ def evaluate(args) -> dict:
     tri = np.flatnonzero(tr_sel)[subsample_per_class(data["y"][tr_sel], counts)]
     ctx = EvalContext(clips=data["x"][tri], clips_y=data["y"][tri], **common)
     res = calc_metrics(names, ctx)
-    res["accuracy"] = clf_acc
+    # the floor's recognition, over all and per class: the classifier's on the held-out windows
+    res.update(calc_metrics(["accuracy"], EvalContext(clips=ref, clips_y=ref_y, **common)))
     rows.append({"name": f"real train vs {args.split} (floor)", "n": int(len(tri)), **res})
     labels = np.repeat(np.arange(k), counts)
     for m, name in zip(args.model, args.name or [None] * len(args.model)):

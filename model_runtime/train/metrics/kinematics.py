@@ -199,21 +199,22 @@ def timing_lock(joints: np.ndarray, labels: np.ndarray) -> float:
     return float(np.mean(shares)) if shares else 0.0
 
 
-def spread_lock(joints: np.ndarray, labels: np.ndarray, chunk: int = 16) -> float:
-    """The timing lock of second order (see the module docstring), ``labels (N,)``, from pairs
-    of different windows only: with ``K_ij(t, s) = (p_i(t) . p_j(s))^2`` the inner product of
-    two windows' centred products is ``sum_t K_ij(t, t) - (1/T) sum_ts K_ij(t, s)``. A class with
-    fewer than two clips is left out."""
-    t = np.shape(joints)[1]
+def spread_lock(joints: np.ndarray, labels: np.ndarray, chunk: int = 64) -> float:
+    """The timing lock of second order (see the module docstring), ``labels (N,)``: the share
+    of the products' variance within windows that the class's frame-by-frame mean product
+    explains, from pairs of different windows only, as for :func:`timing_lock`; ``chunk``
+    windows' ``(T, F, F)`` products at a time. A class with fewer than two clips is left out."""
     shares = []
     for p in _class_poses(joints, labels):
-        n = len(p)
-        inner = np.empty((n, n))
+        n, t, f = p.shape
+        total, own = np.zeros((t, f, f)), 0.0
         for i in range(0, n, chunk):
-            k = np.einsum("itf,jsf->ijts", p[i : i + chunk], p) ** 2  # (chunk, n, T, T)
-            inner[i : i + chunk] = np.einsum("ijtt->ij", k) - k.sum(axis=(2, 3)) / t
-        own = np.trace(inner)
-        shares.append(((inner.sum() - own) / (n * (n - 1))) / max(own / n, 1e-12))
+            m = np.einsum("ntf,ntg->ntfg", p[i : i + chunk], p[i : i + chunk])  # (chunk, T, F, F)
+            m -= m.mean(axis=1, keepdims=True)
+            total += m.sum(axis=0)
+            own += float((m * m).sum())
+        locked = ((total * total).sum() - own) / (n * (n - 1))
+        shares.append(locked / max(own / n, 1e-12))
     return float(np.mean(shares)) if shares else 0.0
 
 
