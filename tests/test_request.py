@@ -103,9 +103,11 @@ def test_the_bundled_model_stands():
     """Regression guard on the shipped weights: 20 draws per class at ψ 1, none sunk onto the
     floor (s32Z sank 30 % of its swordplay draws) or broken, and a class's draws not all moving
     at the same frames of the window (timing lock: s34D 0.144 on these draws, s35C 0.064, real
-    test windows 0.011)."""
+    test windows 0.011), neither as drawn before the mirror coin, which hides a lock of the
+    left-right motion (s35C 0.343, s37C 0.196), nor in the spread lock (s35C 0.172, s37C 0.136;
+    real test windows 0.038)."""
     from model_runtime import quality
-    from model_runtime.train.metrics.kinematics import timing_lock
+    from model_runtime.train.metrics.kinematics import spread_lock, timing_lock
 
     g = load_generator("default", backend="numpy")
     k = len(g.classes)
@@ -115,3 +117,6 @@ def test_the_bundled_model_stands():
     bad = quality.implausible(joints)
     assert len(bad) <= 0.01 * len(labels), [g.classes[labels[i]] for i in bad]
     assert timing_lock(joints, labels) < 0.1
+    assert spread_lock(joints, labels) < 0.155
+    drawn = g.to_joints(g.generate(labels, seeds=np.arange(len(labels)), psi=1.0, mirror=False))
+    assert timing_lock(drawn, labels) < 0.27
