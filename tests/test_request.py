@@ -104,7 +104,7 @@ def test_the_bundled_model_stands():
     floor (s32Z sank 30 % of its swordplay draws) or broken, and a class's draws not all moving
     at the same frames of the window (timing lock: s34D 0.144 on these draws, s35C 0.064, real
     test windows 0.011), neither as drawn before the mirror coin, which hides a lock of the
-    left-right motion (s35C 0.343, s37C 0.196), nor in the spread lock (s35C 0.172, s37C 0.136;
+    left-right motion (s35C 0.343, s38A 0.175), nor in the spread lock (s35C 0.172, s38A 0.145;
     real test windows 0.038)."""
     from model_runtime import quality
     from model_runtime.train.metrics.kinematics import spread_lock, timing_lock
