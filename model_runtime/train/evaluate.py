@@ -304,22 +304,21 @@ def evaluate(args) -> dict:
     def embed(x):
         return clf.embed(x)
 
-    _, ref_logits = clf.embed(ref)
-    clf_acc = float((ref_logits.argmax(1) == ref_y).mean())
-    print(f"classifier accuracy on real {args.split} windows: {clf_acc:.3f}")
     bw = bandwidths(ref)
     common = dict(
         ref=ref, ref_y=ref_y, norm_min=data["norm_min"], norm_max=data["norm_max"],
         fps=data["fps"], embed=embed, bandwidths=bw,
     )  # fmt: skip
+    # the floor's recognition, over all and per class: the classifier's on the held-out windows
+    ref_acc = calc_metrics(["accuracy"], EvalContext(clips=ref, clips_y=ref_y, **common))
+    clf_acc = ref_acc["accuracy"]
+    print(f"classifier accuracy on real {args.split} windows: {clf_acc:.3f}")
     names = args.metrics or list_metrics()
     rows = []
     # the floor: real train windows vs the reference
     tri = np.flatnonzero(tr_sel)[subsample_per_class(data["y"][tr_sel], counts)]
     ctx = EvalContext(clips=data["x"][tri], clips_y=data["y"][tri], **common)
-    res = calc_metrics(names, ctx)
-    # the floor's recognition, over all and per class: the classifier's on the held-out windows
-    res.update(calc_metrics(["accuracy"], EvalContext(clips=ref, clips_y=ref_y, **common)))
+    res = {**calc_metrics(names, ctx), **ref_acc}
     rows.append({"name": f"real train vs {args.split} (floor)", "n": int(len(tri)), **res})
     labels = np.repeat(np.arange(k), counts)
     for m, name in zip(args.model, args.name or [None] * len(args.model)):
