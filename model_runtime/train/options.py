@@ -126,26 +126,12 @@ class TrainOptions:
             )
         if self.path_mmd_weight > 0 and not self.root_velocity:
             raise ValueError("TrainOptions.path_mmd_weight needs root_velocity (a bone output)")
-        if not self.pose_mmd_weight >= 0:
-            raise ValueError(
-                f"TrainOptions.pose_mmd_weight: expected >= 0, got {self.pose_mmd_weight}"
-            )
-        if self.pose_mmd_weight > 0 and self.output != "bones":
-            raise ValueError("TrainOptions.pose_mmd_weight is for output 'bones'")
-        if not self.turn_mmd_weight >= 0:
-            raise ValueError(
-                f"TrainOptions.turn_mmd_weight: expected >= 0, got {self.turn_mmd_weight}"
-            )
-        if self.turn_mmd_weight > 0 and self.output != "bones":
-            raise ValueError("TrainOptions.turn_mmd_weight is for output 'bones'")
-        if not self.timing_weight >= 0:
-            raise ValueError(f"TrainOptions.timing_weight: expected >= 0, got {self.timing_weight}")
-        if self.timing_weight > 0 and self.output != "bones":
-            raise ValueError("TrainOptions.timing_weight is for output 'bones'")
-        if not self.sink_weight >= 0:
-            raise ValueError(f"TrainOptions.sink_weight: expected >= 0, got {self.sink_weight}")
-        if self.sink_weight > 0 and self.output != "bones":
-            raise ValueError("TrainOptions.sink_weight is for output 'bones'")
+        for name in ("pose_mmd_weight", "turn_mmd_weight", "timing_weight", "sink_weight"):
+            weight = getattr(self, name)  # the terms of a bone output
+            if not weight >= 0:
+                raise ValueError(f"TrainOptions.{name}: expected >= 0, got {weight}")
+            if weight > 0 and self.output != "bones":
+                raise ValueError(f"TrainOptions.{name} is for output 'bones'")
         if self.critic_velocity and self.arch != "kinetic":
             raise ValueError("TrainOptions.critic_velocity is for arch 'kinetic'")
         if self.mirror_draws and self.output != "bones":

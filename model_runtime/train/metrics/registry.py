@@ -193,8 +193,8 @@ def kinematics(ctx: EvalContext) -> dict:
                     np.median(mine) / max(np.median(turn_ref[ctx.ref_y == c]), 1.0)
                 )
                 out[f"turn_ratio/{int(c)}"] = turns[int(c)]
-        if turns:  # the class farthest from its real turn, either way
-            out["turn_ratio_worst"] = max(turns.values(), key=lambda v: abs(np.log(max(v, 1e-9))))
+        if turns:
+            out["turn_ratio_worst"] = _farthest(turns.values())
     out["broken_pct"] = 100.0 * _kin.broken_rate(j)
     out["sunk_pct"] = 100.0 * _kin.sunk_rate(j)
     out["sunk_pct_real"] = 100.0 * _kin.sunk_rate(r)
@@ -220,6 +220,11 @@ def kinematics(ctx: EvalContext) -> dict:
                 mine.mean() / max(speeds_ref[ctx.ref_y == c].mean(), 1e-9)
             )
     ratios = [v for k, v in out.items() if k.startswith("root_speed_ratio/")]
-    if ratios:  # the class farthest from its real speed, either way
-        out["root_speed_ratio_worst"] = max(ratios, key=lambda v: abs(np.log(max(v, 1e-9))))
+    if ratios:
+        out["root_speed_ratio_worst"] = _farthest(ratios)
     return out
+
+
+def _farthest(ratios) -> float:
+    """The ratio (generated over real, one per class) farthest from 1, either way."""
+    return max(ratios, key=lambda v: abs(np.log(max(v, 1e-9))))
