@@ -8,7 +8,8 @@ classes travelled by too little spread (generated walks 1.01 ± 0.11 m a window,
 core corrects that slowly; a fixed kernel's MMD of a small feature is a useful gradient (Li et
 al. 2015; Dziugaite et al. 2015).
 
-With ``path_mmd_weight = λ > 0`` (``pose_mmd_weight``, ``turn_mmd_weight``) the generator step adds ``λ L``:
+With ``path_mmd_weight = λ > 0`` (``pose_mmd_weight``, ``turn_mmd_weight``) the generator step
+adds ``λ L``:
 
 ``L = mean_c MMD^2_u(F(G(z, c)), F(x_c))``
 
@@ -140,9 +141,10 @@ class TurnMMDTerm(ClassMMDTerm):
     from the pelvis by forward kinematics) relative to the first frame's, as the cosine and sine
     of the angle turned since; ``(2, T)`` flattened, the same whichever way the window faces.
 
-    Measured on the s35C export, its draws hardly turn: the median net turn of a window was
-    3-4 degrees for swordplay, punch_box and basketball_dribble against 44, 31 and 13 for the
-    real train windows (martial_arts 8 against 30, dance 11 against 27). The pose MMD sees the
+    Measured on the s35C export (``kinematics.net_turn``, 100 draws per class), its draws
+    hardly turn: the median net turn of a window was 3-4 degrees for swordplay, punch_box and
+    basketball_dribble against 44, 31 and 13 for the real train windows (martial_arts 7 against
+    27, climb 3 against 14). The pose MMD sees the
     heading only as a part of 3 x 32 x 24 values; this feature is the heading alone."""
 
     def __init__(self, real: torch.Tensor, labels: torch.Tensor, n_classes: int, parents,

@@ -254,9 +254,8 @@ def comparison_sheet(data: dict, model: str, out: str | Path, per_class: int = 2
 def timing_sheet(data: dict, model: str, out: str | Path, per_class: int = 100,
                  split: str = "test", psi: float = 1.0, seed: int = 0) -> np.ndarray:  # fmt: skip
     """PNG (:mod:`.timing_sheet`): the timing lock of ``model`` against ``data``'s ``split``
-    windows (``load_npz``),
-    ``per_class`` generated draws of each class (seeds ``seed`` …) and as many of its real
-    windows at most, spread over the split."""
+    windows (``load_npz``): ``per_class`` generated draws of each class (seeds ``seed`` …) and
+    as many of its real windows at most, spread over the split."""
     from .pictures import write_png
     from .timing_sheet import timing_image
 

@@ -33,7 +33,6 @@
   step of the right, cancel in the mean, but not in the products (both halves open and close
   their legs at the same frames). Real windows cut anywhere give near 0; clips padded at their
   end to the window length (short takes held at their last frame) do not.
-
 - Net turn: how far the body's heading (the horizontal line from the left hip and shoulder to
   the right ones) has turned between a window's first and last frame, in degrees, summed frame
   by frame so that a full circle is 360 and not 0. Real swordplay, boxing and martial-arts
