@@ -115,10 +115,11 @@ def tiny_trainer_setup(tmp_path):
     return data, kw
 
 
-def cmu_bone_windows(shared_dir: Path) -> dict:
+def cmu_bone_windows(shared_dir: Path, clearance: bool = True) -> dict:
     """Bone-space windows of walks (class 0) and basketball dribbles (class 1), with their
-    joints (every 4th frame of each 30 fps take starts a 32-frame window); ``held`` marks one
-    clip of each class, to score against the others."""
+    joints (every 4th frame of each 30 fps take starts a 32-frame window) and the root slot's
+    normalisation; ``held`` marks one clip of each class, to score against the others. The root
+    slot's z is the lowest joint's height, or with ``clearance=False`` the pelvis's."""
     import torch
 
     from model_runtime.data.cmu import clip_to_ntu25
@@ -138,7 +139,8 @@ def cmu_bone_windows(shared_dir: Path) -> dict:
                 labels.append(k)
                 held.append(name == names[-1])
     joints = np.stack(joints)  # (N, 32, 25, 3) metres
-    body = canonical_body(joints, parents, True, True)
-    x = joints_to_bones(joints, parents, body["root_mean"], body["root_scale"], True, True)
+    body = canonical_body(joints, parents, True, clearance)
+    x = joints_to_bones(joints, parents, body["root_mean"], body["root_scale"], True, clearance)
     return dict(joints=joints, x=torch.from_numpy(x), y=torch.tensor(labels),
-                held=torch.tensor(held), parents=parents, lengths=body["bone_lengths"])  # fmt: skip
+                held=torch.tensor(held), parents=parents, lengths=body["bone_lengths"],
+                root_mean=body["root_mean"], root_scale=body["root_scale"])  # fmt: skip

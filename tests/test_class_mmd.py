@@ -6,6 +6,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from model_runtime.train.class_mmd import (  # noqa: E402
+    HeightMMDTerm,
     PathMMDTerm,
     PoseMMDTerm,
     TurnMMDTerm,
@@ -190,6 +191,44 @@ def test_a_held_out_clip_scores_low_and_windows_that_do_not_turn_do_not(cmu):
     assert score(h[~d], 1 - hy[~d]) > abs(real) + 0.1  # a walk's heading called dribbling
 
 
+def _height_term(w, held=None, **kw):
+    keep = slice(None) if held is None else ~held
+    return HeightMMDTerm(w["x"][keep], w["y"][keep], 2, w["parents"], w["lengths"],
+                         w["root_mean"], w["root_scale"], **kw)  # fmt: skip
+
+
+def test_the_height_feature_is_the_lowest_joints_and_the_pelvis_height(shared_dir, cmu):
+    from model_support import cmu_bone_windows
+
+    z = cmu["joints"][..., 2]  # (N, T, V) m
+    want = np.concatenate([z.min(axis=2), z[:, :, 0]], axis=1)  # (N, 2T)
+    assert np.ptp(z[:, :, 0]) > 0.08  # the pelvis bobs: a feature that is not just a constant
+    pelvis_root = cmu_bone_windows(shared_dir, clearance=False)  # the root slot: the pelvis
+    for w, clearance in ((cmu, True), (pelvis_root, False)):
+        f = _height_term(w, clearance=clearance).features(w["x"]).numpy()
+        assert np.abs(f - want).max() < 0.03  # the canonical bone lengths, not each clip's own
+        assert np.median(np.abs(f - want)) < 0.005
+    with pytest.raises(ValueError, match=r"\(N, 3, T, V\)"):
+        HeightMMDTerm(cmu["x"][:, :2], cmu["y"], 2, cmu["parents"], cmu["lengths"],
+                      cmu["root_mean"], cmu["root_scale"], True)  # fmt: skip
+
+
+def test_a_held_out_clip_scores_low_and_a_lifted_or_mislabelled_one_does_not(cmu):
+    held = cmu["held"]
+    term = _height_term(cmu, held, clearance=True, generator=torch.Generator().manual_seed(5))
+    h, hy = cmu["x"][held], cmu["y"][held]
+    walk = hy == 0
+    lifted = h.clone()  # the same poses, 0.1 m off the floor throughout
+    lifted[:, 2, :, 0] += 0.1 / float(cmu["root_scale"][2])
+    score = lambda a, b: np.mean([term(a, b).item() for _ in range(10)])  # noqa: E731
+    assert abs(score(h[~walk], hy[~walk])) < 0.15  # another dribble: near the floor
+    # another walker's heights are further (the pelvis higher or lower by a few cm over 32
+    # frames), but nearer than the same walk lifted or called dribbling
+    real = score(h[walk], hy[walk])
+    assert score(lifted[walk], hy[walk]) > 4 * real
+    assert score(h[walk], 1 - hy[walk]) > 2 * real
+
+
 def _the_trainer_logs(tmp_path, key):
     """The ``key`` term (pose, turn) needs a bone output and a weight >= 0; with one, the
     trainer builds it and logs its value."""
@@ -212,3 +251,7 @@ def _the_trainer_logs(tmp_path, key):
 
 def test_the_turn_term_needs_a_bone_output_and_the_trainer_logs_it(tmp_path):
     _the_trainer_logs(tmp_path, "turn")
+
+
+def test_the_height_term_needs_a_bone_output_and_the_trainer_logs_it(tmp_path):
+    _the_trainer_logs(tmp_path, "height")

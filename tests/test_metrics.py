@@ -16,6 +16,7 @@ from model_runtime.train.metrics.kinematics import (
     mean_acceleration,
     motion_profile_deviation,
     net_turn,
+    pelvis_range,
     root_speed,
     spread_lock,
     timing_lock,
@@ -231,6 +232,25 @@ def test_net_turn_sums_the_heading_frame_by_frame():
     assert net_turn(back, *sides) == pytest.approx([0.0], abs=1e-6)  # there and back nets out
 
 
+def test_pelvis_range_is_how_far_the_pelvis_rises_and_falls():
+    from model_runtime.normalisation import to_normalised
+
+    j = rigid_walk(n=3, t=41, speed=0.5)
+    hop = np.array([0.0, 0.05, 0.4])[:, None] * np.sin(np.linspace(0, 2 * np.pi, 41)) ** 2
+    hopped = j + hop[:, :, None, None] * np.array([0.0, 0.0, 1.0])
+    assert pelvis_range(hopped) == pytest.approx([0.0, 0.05, 0.4], abs=1e-9)  # the walk: level
+    # the registry's ratios: per class, the median over the clips' against the reference's
+    x = to_normalised(hopped, -2.0, 2.0)
+    ctx = EvalContext(ref=x[[0, 2]], ref_y=np.array([0, 1]), clips=x, clips_y=np.array([0, 1, 1]),
+                      norm_min=-2.0, norm_max=2.0)  # fmt: skip
+    res = calc_metric("kinematics", ctx)
+    assert res["pelvis_range_real"] == pytest.approx(0.2, abs=1e-6)  # the median of 0 and 0.4
+    assert res["pelvis_range"] == pytest.approx(0.05, abs=1e-6)
+    assert res["pelvis_range_ratio/0"] == pytest.approx(0.0, abs=1e-4)  # 0 against 0.01 m
+    assert res["pelvis_range_ratio/1"] == pytest.approx(0.225 / 0.4, abs=1e-5)
+    assert res["pelvis_range_ratio_worst"] == res["pelvis_range_ratio/0"]
+
+
 def test_registry_runs_every_metric_with_a_classifier_stand_in():
     rng = np.random.default_rng(6)
     ref, cmp_ = clips(rng, 40), clips(rng, 40)
@@ -257,7 +277,7 @@ def test_registry_runs_every_metric_with_a_classifier_stand_in():
     for key in ("mmd_a", "mmd_s", "mmd_a_authors", "fid", "accuracy", "diversity",
                 "multimodality", "bone_cv_pct", "foot_skate", "hip_width", "hip_width_err_pct",
                 "broken_pct", "sunk_pct", "sunk_pct_real", "accel", "accel_ratio", "penetration", "root_speed_ratio/0",
-                "profile_dev", "profile_dev_real", "timing_lock", "timing_lock_real", "spread_lock", "spread_lock_real", "turn_deg", "turn_deg_real", "turn_ratio/0", "turn_ratio_worst", "accuracy/0", "accuracy_worst"):  # fmt: skip
+                "profile_dev", "profile_dev_real", "timing_lock", "timing_lock_real", "spread_lock", "spread_lock_real", "turn_deg", "turn_deg_real", "turn_ratio/0", "turn_ratio_worst", "pelvis_range", "pelvis_range_real", "pelvis_range_ratio/0", "pelvis_range_ratio_worst", "accuracy/0", "accuracy_worst"):  # fmt: skip
         assert np.isfinite(res[key]), key
     hit = embed(cmp_)[1].argmax(1) == y  # per class: that class's share of hits
     assert [res["accuracy/0"], res["accuracy/1"]] == [hit[y == 0].mean(), hit[y == 1].mean()]

@@ -22,6 +22,9 @@ adds ``λ L``:
 - the turn feature (:class:`TurnMMDTerm`, ``turn_mmd_weight``) is the angle the body has turned
   since the first frame, in each frame (its cosine and sine; the heading of the hips and
   shoulders), ``(2, T)`` flattened;
+- the height feature (:class:`HeightMMDTerm`, ``height_mmd_weight``) is, in each frame, the
+  lowest joint's height above the floor and the pelvis's, ``(2, T)`` flattened: a jump's
+  flight and landing, a squat's dip;
 - for every class ``c`` present in the fake batch, ``REAL_PER_CLASS`` real windows of the class
   are drawn afresh (without replacement), and the unbiased MMD^2 of the batch's windows of
   ``c`` against them is taken with a sum of RBF kernels at 0.5, 1 and 2 times the class's median
@@ -163,6 +166,33 @@ class TurnMMDTerm(ClassMMDTerm):
         cos = u0[:, 0] * u[:, 0] + u0[:, 1] * u[:, 1]
         sin = u0[:, 0] * u[:, 1] - u0[:, 1] * u[:, 0]
         return torch.cat([cos, sin], dim=1)  # (N, 2T)
+
+
+class HeightMMDTerm(ClassMMDTerm):
+    """The MMD of the body's height over the window: per frame, the lowest joint's height above
+    the floor (the root slot of a floor-standing root, in metres) and the pelvis's (that height
+    less the lowest joint's offset from the pelvis, by forward kinematics); ``(2, T)``
+    flattened.
+
+    Measured on the s38A export (test windows, 100 draws per class), its jumps hardly left the
+    ground: the pelvis's range over a jump_reach window was 0.18 m against 0.45 m real and the
+    lower foot rose at most 0.08 m against 0.21 m, so the evaluation classifier took 45 % of
+    them for sit_stand. The path MMD carries the lowest joint's height as a third of a feature
+    that the horizontal travel dominates; this feature is the height alone."""
+
+    def __init__(self, real: torch.Tensor, labels: torch.Tensor, n_classes: int, parents,
+                 bone_lengths, root_mean, root_scale, clearance: bool,
+                 generator: torch.Generator | None = None):  # fmt: skip
+        self.reach = bone_reach(real, parents, bone_lengths)  # (V, V); row 0 is the root's
+        self.z_mean, self.z_scale = float(root_mean[2]), float(root_scale[2])
+        self.clearance = clearance  # the root slot's z is the lowest joint's height, not its own
+        super().__init__(real, labels, n_classes, generator)
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        z = self.z_mean + self.z_scale * x[:, 2, :, 0]  # (N, T) m above the floor
+        below = (x[:, 2] @ self.reach.T).min(dim=2).values  # (N, T): the lowest joint's offset
+        lowest, pelvis = (z, z - below) if self.clearance else (z + below, z)  # from the pelvis
+        return torch.cat([lowest, pelvis], dim=1)  # (N, 2T)
 
 
 def bone_reach(real: torch.Tensor, parents, bone_lengths) -> torch.Tensor:

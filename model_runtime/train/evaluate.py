@@ -58,6 +58,8 @@ COLUMNS = [
     ("spread_lock", "Spread lock", "{:.3f}"),
     ("turn_deg", "Net turn (deg, median)", "{:.1f}"),
     ("turn_ratio_worst", "Turn / real (worst class)", "{:.2f}"),
+    ("pelvis_range", "Pelvis range m (median)", "{:.3f}"),
+    ("pelvis_range_ratio_worst", "Pelvis range / real (worst class)", "{:.2f}"),
 ]
 
 

@@ -13,6 +13,7 @@ both off by default: ``projection`` adds a class projection term to the critic's
 (:mod:`.motion_term`; logged as ``motion``), ``path_mmd_weight > 0`` a class-conditional MMD of
 the root's path (:mod:`.class_mmd`; ``path``), ``pose_mmd_weight > 0`` one of the pose about
 the pelvis (``pose``), ``turn_mmd_weight > 0`` one of the body's heading (``turn``),
+``height_mmd_weight > 0`` one of the lowest joint's and the pelvis's height (``height``),
 ``timing_weight > 0`` a term against draws of a class that all move at
 the same frames (:mod:`.timing_term`; ``timing``) and ``sink_weight > 0`` a floor under the
 pelvis's height per class (:mod:`.sink_term`; ``sink``).
@@ -63,6 +64,7 @@ PROGRESS_KEYS = (
     "path",
     "pose",
     "turn",
+    "height",
     "sink",
     "timing",
 )
@@ -240,6 +242,7 @@ class Trainer:
         self.path_term = self._path_term() if opts.path_mmd_weight > 0 else None
         self.pose_term = self._pose_term() if opts.pose_mmd_weight > 0 else None
         self.turn_term = self._turn_term() if opts.turn_mmd_weight > 0 else None
+        self.height_term = self._height_term() if opts.height_mmd_weight > 0 else None
         self.sink_term = self._sink_term() if opts.sink_weight > 0 else None
         self.timing_term = self._timing_term() if opts.timing_weight > 0 else None
         self.g_terms = self._g_terms()
@@ -316,6 +319,15 @@ class Trainer:
                       for n in ("HipLeft", "HipRight", "ShoulderLeft", "ShoulderRight"))  # fmt: skip
         return TurnMMDTerm(self.x, self.y, len(self.data["class_names"]), sk.parents,
                            self.data["body"]["bone_lengths"], sides)  # fmt: skip
+
+    def _height_term(self):
+        from .class_mmd import HeightMMDTerm
+
+        body = self.data["body"]
+        parents = skeleton_for_joints(self.x.shape[3]).parents
+        return HeightMMDTerm(self.x, self.y, len(self.data["class_names"]), parents,
+                             body["bone_lengths"], body["root_mean"], body["root_scale"],
+                             self.opts.root_clearance)  # fmt: skip
 
     def _timing_term(self):
         from .timing_term import TimingTerm
@@ -482,6 +494,7 @@ class Trainer:
             ("path", self.path_term, o.path_mmd_weight, False),
             ("pose", self.pose_term, o.pose_mmd_weight, False),
             ("turn", self.turn_term, o.turn_mmd_weight, False),
+            ("height", self.height_term, o.height_mmd_weight, False),
             ("sink", self.sink_term, o.sink_weight, False),
             ("timing", self.timing_term, o.timing_weight, True),
         ]

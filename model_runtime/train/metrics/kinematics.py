@@ -37,6 +37,9 @@
   the right ones) has turned between a window's first and last frame, in degrees, summed frame
   by frame so that a full circle is 360 and not 0. Real swordplay, boxing and martial-arts
   windows turn by tens of degrees; a generator that keeps every draw facing one way does not.
+- Pelvis range: how far the pelvis rises and falls over a window (its highest height less its
+  lowest, metres). A real jump's is 0.45 m (the median of the train windows), a dribble's or a
+  walk's 3 cm; a generator whose jumps do not leave the ground, or whose walks bob, shows it.
 
 Shapes: joints ``(N, T, V, 3)`` in metres, Z up.
 """
@@ -60,6 +63,7 @@ __all__ = [
     "centred_pose",
     "main_pose_direction",
     "net_turn",
+    "pelvis_range",
 ]
 
 BROKEN_REACH_M = 1.3  # a joint farther than this from the pelvis: no human body (real max ~1.1)
@@ -230,3 +234,9 @@ def net_turn(
     a = np.arctan2(line[..., 1], line[..., 0])  # (N, T) heading of the line
     step = np.angle(np.exp(1j * np.diff(a, axis=1)))  # (N, T - 1) in (-pi, pi]
     return np.degrees(np.abs(step.sum(axis=1)))
+
+
+def pelvis_range(joints: np.ndarray, root: int = 0) -> np.ndarray:
+    """``(N,)`` metres: each window's highest pelvis height less its lowest."""
+    z = np.asarray(joints, dtype=np.float64)[:, :, root, 2]
+    return z.max(axis=1) - z.min(axis=1)

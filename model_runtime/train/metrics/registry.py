@@ -170,8 +170,9 @@ def kinematics(ctx: EvalContext) -> dict:
     ground penetration with their ratios to the reference, how steady the motion is over the
     window (the motion profile deviation, and the reference's), how much the draws of a class
     share their timing within the window (the timing lock and the spread lock, and the reference's),
-    how far they turn (the median net turn, the reference's, and per class the ratio of the two)
-    and per class the root speed against the reference's."""
+    how far they turn (the median net turn, the reference's, and per class the ratio of the two),
+    how far the pelvis rises and falls (the same three, of the pelvis range) and per class the
+    root speed against the reference's."""
     names = get_skeleton(ctx.skeleton).joint_names
     out: dict = {}
     j, r = ctx.joints(), ctx.joints("ref")
@@ -185,16 +186,19 @@ def kinematics(ctx: EvalContext) -> dict:
         idx = [names.index(n) for n in sides]
         turn, turn_ref = _kin.net_turn(j, *idx), _kin.net_turn(r, *idx)
         out["turn_deg"], out["turn_deg_real"] = float(np.median(turn)), float(np.median(turn_ref))
-        turns = {}
-        for c in np.unique(ctx.ref_y):
-            mine = turn[ctx.clips_y == c]
-            if len(mine):  # medians: a few windows that spin do not make a class
-                turns[int(c)] = float(
-                    np.median(mine) / max(np.median(turn_ref[ctx.ref_y == c]), 1.0)
-                )
-                out[f"turn_ratio/{int(c)}"] = turns[int(c)]
+        turns = _class_median_ratios(turn, ctx.clips_y, turn_ref, ctx.ref_y, floor=1.0)
+        out.update({f"turn_ratio/{c}": v for c, v in turns.items()})
         if turns:
             out["turn_ratio_worst"] = _farthest(turns.values())
+    rise, rise_ref = _kin.pelvis_range(j), _kin.pelvis_range(r)
+    out["pelvis_range"], out["pelvis_range_real"] = (
+        float(np.median(rise)),
+        float(np.median(rise_ref)),
+    )
+    rises = _class_median_ratios(rise, ctx.clips_y, rise_ref, ctx.ref_y, floor=0.01)
+    out.update({f"pelvis_range_ratio/{c}": v for c, v in rises.items()})
+    if rises:
+        out["pelvis_range_ratio_worst"] = _farthest(rises.values())
     out["broken_pct"] = 100.0 * _kin.broken_rate(j)
     out["sunk_pct"] = 100.0 * _kin.sunk_rate(j)
     out["sunk_pct_real"] = 100.0 * _kin.sunk_rate(r)
@@ -222,6 +226,17 @@ def kinematics(ctx: EvalContext) -> dict:
     ratios = [v for k, v in out.items() if k.startswith("root_speed_ratio/")]
     if ratios:
         out["root_speed_ratio_worst"] = _farthest(ratios)
+    return out
+
+
+def _class_median_ratios(mine, mine_y, ref, ref_y, floor: float) -> dict[int, float]:
+    """Per class of the reference that the clips have: the median of ``mine`` over the median of
+    ``ref`` (at least ``floor``; medians, so that a few outliers do not make a class)."""
+    out = {}
+    for c in np.unique(ref_y):
+        m = mine[mine_y == c]
+        if len(m):
+            out[int(c)] = float(np.median(m) / max(np.median(ref[ref_y == c]), floor))
     return out
 
 
