@@ -244,6 +244,30 @@ def test_projection_starts_as_the_loaded_critic_learns_and_resumes_exactly(tmp_p
         opts(tmp_path, arch="cgan", projection=True)
 
 
+def test_g_class_pairs_puts_every_class_in_the_g_batch_at_least_twice(tmp_path):
+    from model_support import tiny_trainer_setup
+
+    from model_runtime.train import TrainOptions
+
+    data, kw = tiny_trainer_setup(tmp_path)
+    data.update(y=np.arange(24) % 5, class_names=list("abcde"))
+
+    def trainer(**o):
+        return Trainer(TrainOptions(**kw, **o), data=data, log=lambda *_: None)
+
+    counts = lambda tr: torch.bincount(tr.g_labels(), minlength=5)  # noqa: E731
+    plain = trainer(batch=12)
+    assert min(counts(plain).min().item() for _ in range(50)) < 2  # some class often misses
+    tr = trainer(batch=12, g_class_pairs=True)
+    for _ in range(50):
+        c = counts(tr)
+        assert c.sum() == 12 and c.min() >= 2
+    small = trainer(batch=6, g_class_pairs=True)
+    for _ in range(20):  # a batch too small for every class: three classes twice each
+        c = counts(small)
+        assert sorted(c.tolist()) == [0, 0, 2, 2, 2]
+
+
 def test_aux_classifier_learns_on_real_batches_and_only_g_learns_from_its_term(tmp_path):
     tr = Trainer(opts(tmp_path, aux_weight=1.0), log=lambda *_: None)  # n_critic 2
     a0 = [p.clone() for p in tr.aux.net.parameters()]

@@ -451,8 +451,19 @@ class Trainer:
                 rec["aux_f"] = self.aux.last_fake_loss
         return rec
 
-    def g_step(self) -> dict[str, float]:
+    def g_labels(self) -> torch.Tensor:
+        """The G step's labels ``(batch,)``: a batch's (``_batch``), or with ``g_class_pairs``
+        every class twice (as many classes as the batch holds, picked at random) and the rest a
+        batch's."""
         _, y = self._batch()
+        if not self.opts.g_class_pairs:
+            return y
+        k = len(self.data["class_names"])
+        pairs = torch.randperm(k, device=self.device)[: len(y) // 2].repeat(2)
+        return torch.cat([pairs, y[len(pairs) :]])
+
+    def g_step(self) -> dict[str, float]:
+        y = self.g_labels()
         z = torch.randn(y.shape[0], self.latent, device=self.device)
         frozen = [self.D] + ([] if self.proj is None else [self.proj])
         for m in frozen:

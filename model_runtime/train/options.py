@@ -27,6 +27,11 @@ class TrainOptions:
     widths: tuple[int, ...] = AUTHORS_WIDTHS  # generator block widths 0..4
     d_widths: tuple[int, ...] = AUTHORS_D_WIDTHS  # discriminator block widths 0..5
     balance: bool = True  # class-balanced batches (else uniform over windows)
+    # the G step's labels hold every class at least twice (as far as the batch allows; the rest
+    # as a batch's): the class-conditional terms (.class_mmd, .timing_term) leave out a class
+    # with fewer than two draws in the batch, and a balanced batch of 32 over 13 classes leaves
+    # out about 28 % of the classes each step
+    g_class_pairs: bool = False
     split: str = "train"  # which windows to train on ("train" or "all")
     seed: int = 0  # seeds every random draw of the run
     device: str = "auto"  # "auto" (cuda if present), "cpu", "cuda"
