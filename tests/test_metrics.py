@@ -246,9 +246,9 @@ def test_pelvis_range_is_how_far_the_pelvis_rises_and_falls():
     res = calc_metric("kinematics", ctx)
     assert res["pelvis_range_real"] == pytest.approx(0.2, abs=1e-6)  # the median of 0 and 0.4
     assert res["pelvis_range"] == pytest.approx(0.05, abs=1e-6)
-    assert res["pelvis_range_ratio/0"] == pytest.approx(0.0, abs=1e-4)  # 0 against 0.01 m
+    assert res["pelvis_range_ratio/0"] == pytest.approx(1.0)  # both level: under 0.01 m each
     assert res["pelvis_range_ratio/1"] == pytest.approx(0.225 / 0.4, abs=1e-5)
-    assert res["pelvis_range_ratio_worst"] == res["pelvis_range_ratio/0"]
+    assert res["pelvis_range_ratio_worst"] == res["pelvis_range_ratio/1"]
 
 
 def test_registry_runs_every_metric_with_a_classifier_stand_in():

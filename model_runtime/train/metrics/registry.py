@@ -231,12 +231,13 @@ def kinematics(ctx: EvalContext) -> dict:
 
 def _class_median_ratios(mine, mine_y, ref, ref_y, floor: float) -> dict[int, float]:
     """Per class of the reference that the clips have: the median of ``mine`` over the median of
-    ``ref`` (at least ``floor``; medians, so that a few outliers do not make a class)."""
+    ``ref``, each at least ``floor`` (so that two values too small to tell apart compare as 1;
+    medians, so that a few outliers do not make a class)."""
     out = {}
     for c in np.unique(ref_y):
         m = mine[mine_y == c]
         if len(m):
-            out[int(c)] = float(np.median(m) / max(np.median(ref[ref_y == c]), floor))
+            out[int(c)] = float(max(np.median(m), floor) / max(np.median(ref[ref_y == c]), floor))
     return out
 
 
