@@ -104,10 +104,11 @@ def test_the_bundled_model_stands():
     floor (s32Z sank 30 % of its swordplay draws) or broken, and a class's draws not all moving
     at the same frames of the window (timing lock: s34D 0.144 on these draws, s35C 0.064, real
     test windows 0.011), neither as drawn before the mirror coin, which hides a lock of the
-    left-right motion (s35C 0.343, s38A 0.175), nor in the spread lock (s35C 0.172, s38A 0.145;
-    real test windows 0.038)."""
+    left-right motion (s35C 0.343, s38A 0.175, s40A 0.184), nor in the spread lock (s35C 0.172,
+    s38A 0.145, s40A 0.142; real test windows 0.038), and a dribble's pelvis not bobbing (its
+    median range over a window: s38A 0.095 m, s40A 0.055; real train windows 0.025)."""
     from model_runtime import quality
-    from model_runtime.train.metrics.kinematics import spread_lock, timing_lock
+    from model_runtime.train.metrics.kinematics import pelvis_range, spread_lock, timing_lock
 
     g = load_generator("default", backend="numpy")
     k = len(g.classes)
@@ -120,3 +121,5 @@ def test_the_bundled_model_stands():
     assert spread_lock(joints, labels) < 0.155
     drawn = g.to_joints(g.generate(labels, seeds=np.arange(len(labels)), psi=1.0, mirror=False))
     assert timing_lock(drawn, labels) < 0.27
+    dribble = labels == g.classes.index("basketball_dribble")
+    assert np.median(pelvis_range(joints[dribble])) < 0.075

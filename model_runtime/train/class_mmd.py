@@ -174,11 +174,14 @@ class HeightMMDTerm(ClassMMDTerm):
     less the lowest joint's offset from the pelvis, by forward kinematics); ``(2, T)``
     flattened.
 
-    Measured on the s38A export (test windows, 100 draws per class), its jumps hardly left the
-    ground: the pelvis's range over a jump_reach window was 0.18 m against 0.45 m real and the
-    lower foot rose at most 0.08 m against 0.21 m, so the evaluation classifier took 45 % of
-    them for sit_stand. The path MMD carries the lowest joint's height as a third of a feature
-    that the horizontal travel dominates; this feature is the height alone."""
+    Measured on the s38A export (100 draws per class against the train windows), the pelvis
+    bobbed in the classes that stand (its median range over a window: basketball_dribble 0.10 m
+    against 0.025, swordplay 0.15 against 0.045) and the jumps hardly left the ground (0.19 m
+    against 0.45; the lower foot at most 0.08 m up against 0.21 on the test windows), so the
+    evaluation classifier took 45 % of the jumps for sit_stand. The path MMD carries the lowest
+    joint's height as a third of a feature that the horizontal travel dominates; this feature is
+    the height alone. With it (weight 2, s39B), the dribble's range fell to 0.043 m and
+    recognition rose from 0.647 to 0.672 against the same 40 minutes without it."""
 
     def __init__(self, real: torch.Tensor, labels: torch.Tensor, n_classes: int, parents,
                  bone_lengths, root_mean, root_scale, clearance: bool,
