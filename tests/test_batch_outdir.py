@@ -240,3 +240,41 @@ def test_temporary_names_are_recognised_exactly():
     )  # fmt: skip
     for name in ("a.12.partial", ".a.x12.partial", ".a.12.partial.bak", ".12.partial"):
         assert files.temp_target(name) is None
+
+
+def _claim_in_step(prepared, root: Path, count: int, barrier, seed: int) -> None:
+    import random
+    import time
+
+    rng = random.Random(seed)
+    refused = []
+    with open(os.devnull, "w") as devnull:
+        for i in range(count):
+            barrier.wait()
+            time.sleep(rng.uniform(0.0, 0.0015))  # the two shards a little out of step
+            try:
+                driver.open_out_dir(root / "sets" / f"set{i}", prepared, devnull)
+            except driver.OutDirError as exc:
+                refused.append(str(exc))
+    (root / f"refused{seed}.json").write_text(json.dumps(refused))
+
+
+def test_shards_claiming_new_folders_at_the_same_instant_never_refuse(prepared, tmp_path):
+    """Two shards open the same new folder at once, over and over: the one that lists the folder
+    while the other's marker and spec record appear must still take it as its own data set."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    count, barrier = 1500, ctx.Barrier(2)
+    procs = [
+        ctx.Process(target=_claim_in_step, args=(prepared, tmp_path, count, barrier, seed))
+        for seed in range(2)
+    ]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(timeout=120)
+    assert [p.exitcode for p in procs] == [0, 0]
+    refused = [e for s in range(2) for e in json.loads((tmp_path / f"refused{s}.json").read_text())]
+    assert refused == [], (len(refused), refused[0])
+    assert all((tmp_path / "sets" / f"set{i}" / driver.MARKER).is_file() for i in range(count))

@@ -219,7 +219,9 @@ def _claim_out_dir(out: Path) -> None:
             ) from exc
         # another shard claiming the same new folder: its marker is still under a temporary name
         entries = [e for e in entries if (files.temp_target(e) or ("",))[0] != MARKER]
-        if entries and not _legacy_record(out):
+        # ... or its marker landed after the first look: a shard writes the marker before any
+        # other file, so a marker found now covers everything the listing saw
+        if entries and not (out / MARKER).is_file() and not _legacy_record(out):
             shown = ", ".join(entries[:5]) + (", …" if len(entries) > 5 else "")
             raise OutDirError(
                 f"--out {out}: the folder is not empty ({shown}) and is not a data set of this "
