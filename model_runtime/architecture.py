@@ -29,6 +29,8 @@ class BlockSpec:
     :param tcn_bn: BatchNorm after the temporal conv.
     :param residual: ``"none"``, ``"identity"`` or ``"conv"`` (1x1 conv + BatchNorm).
     :param activation: ``"lrelu"`` (LeakyReLU 0.2) or ``"tanh"``.
+    :param root_headroom: ``h`` of the last block of a bone output: joint 0 (the root slot) takes
+        ``h * tanh(y / h)`` instead of ``tanh(y)`` (1: plain tanh everywhere).
     """
 
     index: int
@@ -41,6 +43,7 @@ class BlockSpec:
     tcn_bn: bool
     residual: str
     activation: str
+    root_headroom: float = 1.0
 
 
 def _residual_kind(enabled: bool, c_in: int, c_out: int) -> str:
@@ -61,6 +64,7 @@ def generator_blocks(cfg: GeneratorConfig) -> list[BlockSpec]:
     t_outs = [1, t // 16, t // 16, t // 8, t // 4, t // 2, t]
     bns = [False, True, False, True, False, True, False]
     res = [False, True, True, True, True, True, True]
+    headroom = cfg.root_headroom if cfg.output == "bones" else 1.0
     blocks = []
     for i in range(7):
         blocks.append(
@@ -75,6 +79,7 @@ def generator_blocks(cfg: GeneratorConfig) -> list[BlockSpec]:
                 tcn_bn=bns[i],
                 residual=_residual_kind(res[i], ins[i], outs[i]),
                 activation="tanh" if i == 6 else "lrelu",
+                root_headroom=headroom if i == 6 else 1.0,
             )
         )
     return blocks

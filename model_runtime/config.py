@@ -28,6 +28,7 @@ MAX_WIDTH = 4096  # channels of any generator or discriminator block
 MAX_NAME = 256  # characters of a class name or the data-set name
 MAX_TAPS = 255
 MAX_METRES = 1e4  # normalisation, bone lengths and root statistics
+MAX_HEADROOM = 8.0  # GeneratorConfig.root_headroom
 MAX_FPS = 1000.0
 MAX_PARAMS = 50_000_000  # generator parameters (200 MB of float32); the bundled model has 3.6 M
 MAX_JSON = 4 * 1024 * 1024
@@ -118,6 +119,9 @@ class GeneratorConfig:
     bone_template: list[list[float]] | None = None  # "bones": (V, 3) pose the output is added to
     root_velocity: bool = False  # "bones": the root slot's x, y are steps from the last frame
     root_clearance: bool = False  # "bones": the root slot's z is the lowest joint's height
+    # "bones": the root slot's activation is h * tanh(y / h) instead of tanh(y), so it reaches
+    # ±h: a root value near the data's largest (a run's step) is not held at tanh's saturation
+    root_headroom: float = 1.0
     # "bones": half the draws (a coin per draw, independent of its z and noise) are mirrored
     # left/right, so the model is as symmetric as its mirror-augmented data (model_runtime.symmetry)
     mirror_draws: bool = False
@@ -209,9 +213,18 @@ class GeneratorConfig:
         self.smooth_taps = tuple(float(t) for t in taps)
         if self.smooth_taps:
             check_taps(self.smooth_taps)
+        h = self.root_headroom
+        if isinstance(h, bool) or not isinstance(h, numbers.Real) or not 1.0 <= h <= MAX_HEADROOM:
+            raise ValueError(
+                f"GeneratorConfig.root_headroom: expected a number from 1 to {MAX_HEADROOM:g}, "
+                f"got {h!r}"
+            )
+        self.root_headroom = float(h)
         if self.output == "joints":
             if self.mirror_draws:
                 raise ValueError("GeneratorConfig.mirror_draws is for output 'bones'")
+            if self.root_headroom != 1.0:
+                raise ValueError("GeneratorConfig.root_headroom is for output 'bones'")
             return
         if self.channels != 3:
             raise ValueError(

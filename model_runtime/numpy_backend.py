@@ -167,8 +167,14 @@ class _Block:
         return self._activate(out)
 
     def _activate(self, out: np.ndarray) -> np.ndarray:
+        """``out`` is joint-first; joint 0 of a block with headroom ``h`` gets ``h tanh(y/h)``."""
         if self.spec.activation == "tanh":
-            return np.tanh(out, out=out)
+            h = np.float32(self.spec.root_headroom)
+            root = h * np.tanh(out[0] / h) if h != 1 else None
+            np.tanh(out, out=out)
+            if root is not None:
+                out[0] = root
+            return out
         return np.maximum(out, LRELU * out, out=out)
 
 

@@ -122,3 +122,37 @@ def test_extra_smoothing_widens_the_trained_low_pass_in_both_backends(tmp_path):
         np.abs(bt.generate([0, 1] * 4, seeds=seeds) - b.generate([0, 1] * 4, seeds=seeds)).max()
         < 1e-5
     )
+
+
+def test_a_run_given_root_headroom_from_a_plain_carry_exports_it_to_both_backends(tmp_path):
+    """``--root-headroom 2 --init-from`` a plain bone run: the same weights, the root slot's
+    activation widened; the exported file carries the headroom and both backends apply it."""
+    pytest.importorskip("torch")
+    import torch
+    from train_support import opts
+
+    from model_runtime import load_generator
+    from model_runtime.train import Trainer
+    from model_runtime.train.export import main, write_carry_forward
+
+    plain = Trainer(opts(tmp_path, output="bones"), log=lambda *_: None)
+    plain.run(steps=2, progress=False)
+    carry = write_carry_forward(Path(plain.opts.out) / "last.pt", tmp_path / "carry.pt")
+    wide = Trainer(
+        opts(tmp_path, output="bones", out=str(tmp_path / "wide"), init_from=str(carry),
+             root_headroom=2.0),
+        log=lambda *_: None,
+    )  # fmt: skip
+    assert wide.G.cfg.root_headroom == 2.0
+    for a, b in zip(plain.G.state_dict().values(), wide.G.state_dict().values()):
+        assert torch.equal(a, b)
+    wide.run(steps=2, progress=False)
+    assert main([str(Path(wide.opts.out) / "last.pt"), str(tmp_path / "w.safetensors")]) == 0
+    g = load_generator(tmp_path / "w.safetensors", backend="numpy")
+    gt = load_generator(tmp_path / "w.safetensors", backend="torch")
+    assert g.config.root_headroom == gt.config.root_headroom == 2.0
+    seeds = list(range(6))
+    a, b = g.generate([0, 1] * 3, seeds=seeds), gt.generate([0, 1] * 3, seeds=seeds)
+    assert np.abs(a - b).max() < 1e-5
+    with pytest.raises(ValueError, match="root_headroom is for output 'bones'"):
+        opts(tmp_path, root_headroom=2.0)

@@ -244,11 +244,12 @@ class TestTorch:
         x = self.torch.rand(2, 3, 8, 25, dtype=self.torch.float64, requires_grad=True)
         assert self.torch.autograd.gradcheck(head, (x,), eps=1e-6, atol=1e-5)
 
-    def test_generators_agree_on_a_bone_output_model(self):
+    @pytest.mark.parametrize("headroom", [1.0, 2.0])
+    def test_generators_agree_on_a_bone_output_model(self, headroom):
         from model_runtime.torch_backend import TorchGenerator
         from model_runtime.torch_backend.networks import Generator
 
-        cfg = bones_config()
+        cfg = bones_config(root_headroom=headroom)
         params = random_params(cfg, 9)
         rng = np.random.default_rng(1)
         z = rng.standard_normal((5, 16)).astype(np.float32)
@@ -259,7 +260,7 @@ class TestTorch:
         b = TorchGenerator(cfg, params)(z, lab, noise)
         with self.torch.no_grad():
             c = Generator.from_params(cfg, params)(z, lab, noise).numpy()
-        # outputs are unit vectors and a root in [-1, 1]: float32 rounding through 7 blocks
+        # outputs are unit vectors and a root in [-h, h]: float32 rounding through 7 blocks
         assert np.abs(a - b).max() < 1e-5 and np.abs(a - c).max() < 1e-5
         assert not set(Generator(cfg).state_dict()) - set(params)  # the head adds no keys
 
@@ -360,3 +361,44 @@ def test_a_velocity_slot_is_as_steady_at_frame_0_as_after_it():
     assert np.allclose(slot[:, 0, :2], slot[:, 1, :2]) and np.abs(slot[:, 1, 1]).max() > 0.01
     one = mh.encode_root(joints[:, :1], velocity=True)
     assert np.array_equal(one[:, 0, :2], np.zeros((1, 2)))
+
+
+def _loud(params: dict, gain: float) -> dict:
+    """``params`` with the last block's temporal weights and bias times ``gain``: its
+    pre-activation grows, so the root slot's activation is pushed towards saturation."""
+    out = dict(params)
+    for key in ("st_gcn_networks.6.tcn.0.weight", "st_gcn_networks.6.tcn.0.bias"):
+        out[key] = params[key] * np.float32(gain)
+    return out
+
+
+def test_root_headroom_widens_only_the_root_slot_as_h_tanh_y_over_h():
+    """Same weights, headroom 1 and 2, no smoothing: every bone slot is unchanged, and the root
+    slot is ``2 tanh(atanh(r) / 2)`` of the plain model's ``r``, past 1 where tanh saturates."""
+    plain = bones_config(smooth_taps=(), bone_template=None)
+    wide = bones_config(smooth_taps=(), bone_template=None, root_headroom=2.0)
+    params = _loud(random_params(plain, 7), 8.0)
+    rng = np.random.default_rng(2)
+    z = rng.standard_normal((8, 16)).astype(np.float32)
+    lab = np.arange(8) % 3
+    noise = [rng.standard_normal((8, 1, t, v)).astype(np.float32) for t, v in
+             NumpyGenerator(plain, params).noise_shapes()]  # fmt: skip
+    a = NumpyGenerator(plain, params)(z, lab, noise)
+    b = NumpyGenerator(wide, params)(z, lab, noise)
+    assert np.array_equal(a[..., 1:], b[..., 1:])
+    r = a[..., 0].astype(np.float64)
+    ok = np.abs(r) < 0.999  # atanh is exact enough away from saturation
+    assert ok.mean() > 0.3 and (~ok).mean() > 0.05  # both regimes are exercised
+    assert np.abs(b[..., 0][ok] - 2 * np.tanh(np.arctanh(r[ok]) / 2)).max() < 1e-4
+    assert np.abs(b[..., 0]).max() > 1.5 and np.abs(b[..., 0]).max() <= 2.0
+
+
+@pytest.mark.parametrize("bad", [0.5, 9.0, True, "2", float("nan")])
+def test_bad_root_headroom_is_refused(bad):
+    with pytest.raises(ValueError, match="root_headroom"):
+        bones_config(root_headroom=bad)
+
+
+def test_root_headroom_is_for_a_bone_output():
+    with pytest.raises(ValueError, match="root_headroom is for output 'bones'"):
+        GeneratorConfig(n_classes=3, latent_dim=16, t_size=32, mlp_dim=2, root_headroom=2.0)

@@ -111,8 +111,14 @@ class _TorchBlock:
         return self._activate(out)
 
     def _activate(self, out: torch.Tensor) -> torch.Tensor:
+        """``out`` is joint-first; joint 0 of a block with headroom ``h`` gets ``h tanh(y/h)``."""
         if self.spec.activation == "tanh":
-            return out.tanh_()
+            h = self.spec.root_headroom
+            root = torch.tanh(out[0] / h) * h if h != 1 else None
+            out.tanh_()
+            if root is not None:
+                out[0] = root
+            return out
         return torch.maximum(out, out * LRELU)
 
 

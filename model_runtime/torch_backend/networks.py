@@ -158,7 +158,12 @@ class GeneratorBlock(nn.Module):
             res = x @ self.up if s.upsample else x
             y = y + temporal_resize(res, s.t_out)
         y = self.noise(y, noise)
-        return torch.tanh(y) if s.activation == "tanh" else F.leaky_relu(y, LRELU)
+        if s.activation != "tanh":
+            return F.leaky_relu(y, LRELU)
+        if s.root_headroom == 1:
+            return torch.tanh(y)
+        h = s.root_headroom  # joint 0, the root slot, reaches ±h (architecture.BlockSpec)
+        return torch.cat([h * torch.tanh(y[..., :1] / h), torch.tanh(y[..., 1:])], dim=3)
 
 
 class MappingMLP(nn.Module):

@@ -149,6 +149,7 @@ def build_models(opts: TrainOptions, data: dict) -> tuple[nn.Module, nn.Module, 
         output=opts.output,
         smooth_taps=opts.smooth_taps,
         mirror_draws=opts.mirror_draws,
+        root_headroom=opts.root_headroom,
         **data.get("body", {}),
     )
     G = Generator(cfg)

@@ -48,6 +48,9 @@ class TrainOptions:
     smooth_taps: tuple[float, ...] = ()  # fixed temporal low-pass as G's last layer (odd count)
     root_velocity: bool = False  # "bones": the root slot holds per-frame steps, not positions
     root_clearance: bool = False  # "bones": the root slot's z is the lowest joint's height
+    # "bones": the root slot reaches ±h, not tanh's ±1 (GeneratorConfig.root_headroom); with
+    # --init-from the loaded G starts from its old function with the large root values widened
+    root_headroom: float = 1.0
     projection: bool = False  # the critic's score gains a class projection term (.projection)
     aux_weight: float = 0.0  # weight of an auxiliary classifier's cross-entropy in L_G (.aux)
     # initial std of G's label embedding (0: torch's N(0, 1)); sqrt(latent_dim / classes) gives
@@ -147,6 +150,8 @@ class TrainOptions:
             raise ValueError("TrainOptions.critic_velocity is for arch 'kinetic'")
         if self.mirror_draws and self.output != "bones":
             raise ValueError("TrainOptions.mirror_draws is for output 'bones'")
+        if self.root_headroom != 1.0 and self.output != "bones":
+            raise ValueError("TrainOptions.root_headroom is for output 'bones'")
         if self.bone_weight < 0:
             raise ValueError(f"TrainOptions.bone_weight: expected >= 0, got {self.bone_weight}")
 
