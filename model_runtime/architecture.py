@@ -64,7 +64,6 @@ def generator_blocks(cfg: GeneratorConfig) -> list[BlockSpec]:
     t_outs = [1, t // 16, t // 16, t // 8, t // 4, t // 2, t]
     bns = [False, True, False, True, False, True, False]
     res = [False, True, True, True, True, True, True]
-    headroom = cfg.root_headroom if cfg.output == "bones" else 1.0
     blocks = []
     for i in range(7):
         blocks.append(
@@ -79,7 +78,7 @@ def generator_blocks(cfg: GeneratorConfig) -> list[BlockSpec]:
                 tcn_bn=bns[i],
                 residual=_residual_kind(res[i], ins[i], outs[i]),
                 activation="tanh" if i == 6 else "lrelu",
-                root_headroom=headroom if i == 6 else 1.0,
+                root_headroom=cfg.root_headroom if i == 6 else 1.0,
             )
         )
     return blocks

@@ -11,7 +11,10 @@ A model with ``GeneratorConfig.output == "bones"`` reads the synthesis network's
   a little noise in speed, not metres of jitter in position; with ``root_clearance`` its z
   is the height of the body's lowest joint above the floor, and the pelvis is placed at the
   height that puts that joint there, so a body stands on the floor whatever pose its bones
-  take (with the pelvis's own height a bent-knee pose floats and a straight one sinks);
+  take (with the pelvis's own height a bent-knee pose floats and a straight one sinks); with
+  ``root_headroom`` h > 1 the network's last activation gives this slot ``h tanh(y / h)``, so
+  it reaches ±h: a value near the data's largest (a run's step) is not held at tanh's
+  saturation;
 - slot ``v > 0`` is the direction of the bone ``parent(v) -> v`` in the world frame.
 
 The head is the network's last, parameter-free layer (torch twin: ``torch_backend.networks.OutputHead``):
