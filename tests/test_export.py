@@ -84,7 +84,9 @@ def test_bundled_default_model_loads_without_torch():
     k = len(g.classes)
     out = g.generate(list(range(k)) * 4, seeds=list(range(4 * k)))
     assert out.shape[1:] == (3, g.config.t_size, 25) and np.isfinite(out).all()
-    assert np.abs(out).max() <= 1.0
+    # the root slot within the activation's ±root_headroom, every other slot within tanh's ±1
+    assert np.abs(out[..., 0]).max() <= g.config.root_headroom
+    assert np.abs(out[..., 1:]).max() <= 1.0
     j = g.to_joints(out)
     extent = j[..., 2].max(axis=(1, 2)) - j[..., 2].min(axis=(1, 2))  # vertical extent, metres
     assert 1.2 < np.median(extent) < 2.5  # human-sized figures
@@ -138,11 +140,13 @@ def test_a_run_given_root_headroom_from_a_plain_carry_exports_it_to_both_backend
     plain = Trainer(opts(tmp_path, output="bones"), log=lambda *_: None)
     plain.run(steps=2, progress=False)
     carry = write_carry_forward(Path(plain.opts.out) / "last.pt", tmp_path / "carry.pt")
+    said = []
     wide = Trainer(
         opts(tmp_path, output="bones", out=str(tmp_path / "wide"), init_from=str(carry),
              root_headroom=2.0),
-        log=lambda *_: None,
+        log=said.append,
     )  # fmt: skip
+    assert any("trained with root headroom 1, this run uses 2" in line for line in said), said
     assert wide.G.cfg.root_headroom == 2.0
     for a, b in zip(plain.G.state_dict().values(), wide.G.state_dict().values()):
         assert torch.equal(a, b)
@@ -156,3 +160,11 @@ def test_a_run_given_root_headroom_from_a_plain_carry_exports_it_to_both_backend
     assert np.abs(a - b).max() < 1e-5
     with pytest.raises(ValueError, match="root_headroom is for output 'bones'"):
         opts(tmp_path, root_headroom=2.0)
+    wide_carry = write_carry_forward(Path(wide.opts.out) / "last.pt", tmp_path / "wide.pt")
+    said.clear()
+    Trainer(
+        opts(tmp_path, output="bones", out=str(tmp_path / "again"), init_from=str(wide_carry),
+             root_headroom=2.0),
+        log=said.append,
+    )  # fmt: skip
+    assert not any("root headroom" in line for line in said), said

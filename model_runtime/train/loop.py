@@ -363,6 +363,13 @@ class Trainer:
                 raise ValueError(f"{opts.init_from}: its {key} does not fit{hint}: {e}") from e
         what = " and ".join(k for k, _ in parts)
         self.log(f"initialised {what} from {opts.init_from} (trained {cf['step']} steps there)")
+        was = json.loads(cf.get("model_config_json") or "{}").get("root_headroom", 1.0)
+        if self.model_config is not None and was != self.model_config.root_headroom:
+            self.log(
+                f"note: {opts.init_from} was trained with root headroom {was:g}, this run uses "
+                f"{self.model_config.root_headroom:g} (--root-headroom): G's root slot starts "
+                "changed"
+            )
         return cf
 
     def elapsed(self) -> float:
