@@ -13,6 +13,7 @@ from model_runtime.train.metrics.kinematics import (
     foot_skating,
     ground_penetration,
     hip_width,
+    limb_speed,
     mean_acceleration,
     motion_profile_deviation,
     net_turn,
@@ -251,6 +252,41 @@ def test_pelvis_range_is_how_far_the_pelvis_rises_and_falls():
     assert res["pelvis_range_ratio_worst"] == res["pelvis_range_ratio/1"]
 
 
+def swinging(omega, n=2, t=31, fps=30.0, radius=0.3):
+    """(N, T, 25, 3): ``rigid_walk`` at 1.2 m/s with both wrists on a vertical circle of
+    ``radius`` about the pelvis, at ``omega`` rad/s."""
+    sk = get_skeleton("ntu25")
+    j = rigid_walk(n=n, t=t, fps=fps, speed=1.2)
+    a = omega * np.arange(t) / fps
+    circle = radius * np.stack([np.cos(a), np.zeros_like(a), np.sin(a)], -1)  # (T, 3)
+    for w in ("WristLeft", "WristRight"):
+        j[:, :, sk.joint_names.index(w)] = j[:, :, 0] + circle
+    return j
+
+
+def test_limb_speed_is_the_joints_speed_about_the_pelvis():
+    from model_runtime.normalisation import to_normalised
+
+    sk = get_skeleton("ntu25")
+    wrists = [sk.joint_names.index(w) for w in ("WristLeft", "WristRight")]
+    assert limb_speed(rigid_walk(speed=1.2), wrists, 30.0) == pytest.approx(0.0, abs=1e-9)
+    # the travel is taken out: a wrist on a circle moves one chord, 2 r sin(w / 2 fps), a frame
+    chord = lambda w: 2 * 0.3 * np.sin(w / 60.0) * 30.0  # noqa: E731
+    assert limb_speed(swinging(6.0), wrists, 30.0) == pytest.approx(chord(6.0), rel=1e-9)
+    # the registry's ratios: per class, the median over the clips' against the reference's
+    ref = np.concatenate([swinging(6.0), swinging(0.0)])
+    mine = np.concatenate([swinging(3.0), swinging(0.0)])
+    y = np.array([0, 0, 1, 1])
+    ctx = EvalContext(ref=to_normalised(ref, -3.0, 3.0), ref_y=y, clips=to_normalised(mine, -3.0, 3.0),
+                      clips_y=y, norm_min=-3.0, norm_max=3.0)  # fmt: skip
+    res = calc_metric("kinematics", ctx)
+    assert res["wrist_speed_ratio/0"] == pytest.approx(chord(3.0) / chord(6.0), rel=1e-4)
+    assert res["wrist_speed_ratio/1"] == pytest.approx(1.0)  # both still: under 0.01 m/s each
+    assert res["wrist_speed_ratio_worst"] == res["wrist_speed_ratio/0"]
+    assert res["wrist_speed_real"] == pytest.approx(chord(6.0) / 2, rel=1e-4)  # median of 4 clips
+    assert res["ankle_speed_ratio_worst"] == pytest.approx(1.0)  # the ankles ride with the pelvis
+
+
 def test_registry_runs_every_metric_with_a_classifier_stand_in():
     rng = np.random.default_rng(6)
     ref, cmp_ = clips(rng, 40), clips(rng, 40)
@@ -277,7 +313,7 @@ def test_registry_runs_every_metric_with_a_classifier_stand_in():
     for key in ("mmd_a", "mmd_s", "mmd_a_authors", "fid", "accuracy", "diversity",
                 "multimodality", "bone_cv_pct", "foot_skate", "hip_width", "hip_width_err_pct",
                 "broken_pct", "sunk_pct", "sunk_pct_real", "accel", "accel_ratio", "penetration", "root_speed_ratio/0",
-                "profile_dev", "profile_dev_real", "timing_lock", "timing_lock_real", "spread_lock", "spread_lock_real", "turn_deg", "turn_deg_real", "turn_ratio/0", "turn_ratio_worst", "pelvis_range", "pelvis_range_real", "pelvis_range_ratio/0", "pelvis_range_ratio_worst", "accuracy/0", "accuracy_worst"):  # fmt: skip
+                "profile_dev", "profile_dev_real", "timing_lock", "timing_lock_real", "spread_lock", "spread_lock_real", "turn_deg", "turn_deg_real", "turn_ratio/0", "turn_ratio_worst", "pelvis_range", "pelvis_range_real", "pelvis_range_ratio/0", "pelvis_range_ratio_worst", "wrist_speed", "wrist_speed_real", "wrist_speed_ratio/0", "wrist_speed_ratio_worst", "ankle_speed", "ankle_speed_real", "ankle_speed_ratio/0", "ankle_speed_ratio_worst", "accuracy/0", "accuracy_worst"):  # fmt: skip
         assert np.isfinite(res[key]), key
     hit = embed(cmp_)[1].argmax(1) == y  # per class: that class's share of hits
     assert [res["accuracy/0"], res["accuracy/1"]] == [hit[y == 0].mean(), hit[y == 1].mean()]

@@ -60,6 +60,8 @@ COLUMNS = [
     ("turn_ratio_worst", "Turn / real (worst class)", "{:.2f}"),
     ("pelvis_range", "Pelvis range m (median)", "{:.3f}"),
     ("pelvis_range_ratio_worst", "Pelvis range / real (worst class)", "{:.2f}"),
+    ("wrist_speed_ratio_worst", "Wrist speed / real (worst class)", "{:.2f}"),
+    ("ankle_speed_ratio_worst", "Ankle speed / real (worst class)", "{:.2f}"),
 ]
 
 

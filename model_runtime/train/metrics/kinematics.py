@@ -40,6 +40,10 @@
 - Pelvis range: how far the pelvis rises and falls over a window (its highest height less its
   lowest, metres). A real jump's is 0.45 m (the median of the train windows), a dribble's or a
   walk's 3 cm; a generator whose jumps do not leave the ground, or whose walks bob, shows it.
+- Limb speed: the mean speed (m/s) of a set of joints (the wrists, the ankles) about the pelvis,
+  the body's travel taken out: how much the arms swing and the legs step. A walk whose arms
+  hang still or a run whose legs hardly move at its travelling speed shows it here, where the
+  root speed and MMD do not.
 
 Shapes: joints ``(N, T, V, 3)`` in metres, Z up.
 """
@@ -64,6 +68,7 @@ __all__ = [
     "main_pose_direction",
     "net_turn",
     "pelvis_range",
+    "limb_speed",
 ]
 
 BROKEN_REACH_M = 1.3  # a joint farther than this from the pelvis: no human body (real max ~1.1)
@@ -240,3 +245,10 @@ def pelvis_range(joints: np.ndarray, root: int = 0) -> np.ndarray:
     """``(N,)`` metres: each window's highest pelvis height less its lowest."""
     z = np.asarray(joints, dtype=np.float64)[:, :, root, 2]
     return z.max(axis=1) - z.min(axis=1)
+
+
+def limb_speed(joints: np.ndarray, limbs, fps: float, root: int = 0) -> np.ndarray:
+    """``(N,)`` m/s: each window's mean speed of the joints ``limbs`` about the ``root`` joint."""
+    j = np.asarray(joints, dtype=np.float64)
+    about = j[:, :, list(limbs)] - j[:, :, root : root + 1]  # (N, T, L, 3)
+    return np.linalg.norm(np.diff(about, axis=1), axis=-1).mean(axis=(1, 2)) * fps

@@ -171,8 +171,9 @@ def kinematics(ctx: EvalContext) -> dict:
     window (the motion profile deviation, and the reference's), how much the draws of a class
     share their timing within the window (the timing lock and the spread lock, and the reference's),
     how far they turn (the median net turn, the reference's, and per class the ratio of the two),
-    how far the pelvis rises and falls (the same three, of the pelvis range) and per class the
-    root speed against the reference's."""
+    how far the pelvis rises and falls (the same three, of the pelvis range), how fast the wrists
+    and the ankles move about the pelvis (the same three, of each) and per class the root speed
+    against the reference's."""
     names = get_skeleton(ctx.skeleton).joint_names
     out: dict = {}
     j, r = ctx.joints(), ctx.joints("ref")
@@ -199,6 +200,21 @@ def kinematics(ctx: EvalContext) -> dict:
     out.update({f"pelvis_range_ratio/{c}": v for c, v in rises.items()})
     if rises:
         out["pelvis_range_ratio_worst"] = _farthest(rises.values())
+    for part, pair in (
+        ("wrist", ("WristLeft", "WristRight")),
+        ("ankle", ("AnkleLeft", "AnkleRight")),
+    ):
+        if all(n in names for n in pair):
+            idx = [names.index(n) for n in pair]
+            mine, real = _kin.limb_speed(j, idx, ctx.fps), _kin.limb_speed(r, idx, ctx.fps)
+            out[f"{part}_speed"], out[f"{part}_speed_real"] = (
+                float(np.median(mine)),
+                float(np.median(real)),
+            )
+            ratios = _class_median_ratios(mine, ctx.clips_y, real, ctx.ref_y, floor=0.01)
+            out.update({f"{part}_speed_ratio/{c}": v for c, v in ratios.items()})
+            if ratios:
+                out[f"{part}_speed_ratio_worst"] = _farthest(ratios.values())
     out["broken_pct"] = 100.0 * _kin.broken_rate(j)
     out["sunk_pct"] = 100.0 * _kin.sunk_rate(j)
     out["sunk_pct_real"] = 100.0 * _kin.sunk_rate(r)
