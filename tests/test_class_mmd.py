@@ -9,6 +9,7 @@ from model_runtime.train.class_mmd import (  # noqa: E402
     HeightMMDTerm,
     PathMMDTerm,
     PoseMMDTerm,
+    SpeedMMDTerm,
     TurnMMDTerm,
     root_path,
 )
@@ -227,6 +228,40 @@ def test_a_held_out_clip_scores_low_and_a_lifted_or_mislabelled_one_does_not(cmu
     real = score(h[walk], hy[walk])
     assert score(lifted[walk], hy[walk]) > 4 * real
     assert score(h[walk], 1 - hy[walk]) > 2 * real
+
+
+def test_the_speed_feature_is_each_joints_mean_speed_about_the_pelvis(cmu):
+    x, joints = cmu["x"], cmu["joints"]
+    term = SpeedMMDTerm(x, cmu["y"], 2, cmu["parents"], cmu["lengths"])
+    f = term.features(x).numpy()  # (N, V - 1) m a frame
+    about = joints[:, :, 1:] - joints[:, :, :1]
+    want = np.linalg.norm(np.diff(about, axis=1), axis=-1).mean(axis=1)
+    assert f.shape == want.shape and want.max() > 0.02  # limbs that move: not a constant
+    assert np.abs(f - want).max() < 0.001  # the canonical lengths, not each clip's own
+    assert np.median(np.abs(f - want)) < 0.0001
+    still = x[:4].clone()
+    still[:, :, :, 1:] = still[:, :, :1, 1:]
+    still.requires_grad_(True)
+    (grad,) = torch.autograd.grad(term.features(still).sum(), still)
+    assert torch.isfinite(grad).all()  # a still joint: finite, where a plain norm's is not
+
+
+def test_a_held_out_clip_scores_low_and_slowed_or_mislabelled_limbs_do_not(cmu):
+    x, y, held = cmu["x"], cmu["y"], cmu["held"]
+    term = SpeedMMDTerm(x[~held], y[~held], 2, cmu["parents"], cmu["lengths"],
+                        generator=torch.Generator().manual_seed(5))  # fmt: skip
+    h, hy = x[held], y[held]
+    # each window played at half speed: its first half's poses, every frame held twice
+    slow = h[:, :, torch.arange(h.shape[2]) // 2]
+    score = lambda a, b: np.mean([term(a, b).item() for _ in range(10)])  # noqa: E731
+    real = score(h, hy)  # another clip of the class: another person's pace, 0.44 measured
+    assert abs(real) < 0.6
+    assert score(slow, hy) > 2 * abs(real) + 0.2  # the same poses, the limbs at half speed
+    assert score(h, 1 - hy) > 2 * abs(real) + 0.2  # a walk's stepping called dribbling
+
+
+def test_the_speed_term_needs_a_bone_output_and_the_trainer_logs_it(tmp_path):
+    _the_trainer_logs(tmp_path, "speed")
 
 
 def _the_trainer_logs(tmp_path, key):

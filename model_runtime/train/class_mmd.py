@@ -8,7 +8,8 @@ classes travelled by too little spread (generated walks 1.01 ± 0.11 m a window,
 core corrects that slowly; a fixed kernel's MMD of a small feature is a useful gradient (Li et
 al. 2015; Dziugaite et al. 2015).
 
-With ``path_mmd_weight = λ > 0`` (``pose_mmd_weight``, ``turn_mmd_weight``) the generator step
+With ``path_mmd_weight = λ > 0`` (``pose_mmd_weight``, ``turn_mmd_weight``, ``height_mmd_weight``,
+``speed_mmd_weight``) the generator step
 adds ``λ L``:
 
 ``L = mean_c MMD^2_u(F(G(z, c)), F(x_c))``
@@ -25,6 +26,9 @@ adds ``λ L``:
 - the height feature (:class:`HeightMMDTerm`, ``height_mmd_weight``) is, in each frame, the
   lowest joint's height above the floor and the pelvis's, ``(2, T)`` flattened: a jump's
   flight and landing, a squat's dip;
+- the limb-speed feature (:class:`SpeedMMDTerm`, ``speed_mmd_weight``) is every joint's mean
+  speed about the pelvis over the window, ``(V - 1,)``: how much the arms swing and the legs
+  step, whatever the phase;
 - for every class ``c`` present in the fake batch, ``REAL_PER_CLASS`` real windows of the class
   are drawn afresh (without replacement), and the unbiased MMD^2 of the batch's windows of
   ``c`` against them is taken with a sum of RBF kernels at 0.5, 1 and 2 times the class's median
@@ -196,6 +200,27 @@ class HeightMMDTerm(ClassMMDTerm):
         below = (x[:, 2] @ self.reach.T).min(dim=2).values  # (N, T): the lowest joint's offset
         lowest, pelvis = (z, z - below) if self.clearance else (z + below, z)  # from the pelvis
         return torch.cat([lowest, pelvis], dim=1)  # (N, 2T)
+
+
+class SpeedMMDTerm(ClassMMDTerm):
+    """The MMD of how fast each joint moves about the pelvis: per joint, its mean speed (metres a
+    frame) over the window, by forward kinematics of the bone directions; ``(V - 1,)``.
+
+    Measured on the s45A export (``kinematics.limb_speed``, 100 draws per class against the
+    train windows), generated walks swing their wrists at 0.57x real speed and jumps at 0.36x,
+    runs move their ankles at 0.41x, and swordplay shuffles its feet at 1.43x. The pose MMD sees
+    the motion only as the change of 3 x 32 x 24 positions, which the pose itself dominates;
+    this feature is the motion alone, and the same whatever frame a swing starts in."""
+
+    def __init__(self, real: torch.Tensor, labels: torch.Tensor, n_classes: int, parents,
+                 bone_lengths, generator: torch.Generator | None = None):  # fmt: skip
+        self.reach = bone_reach(real, parents, bone_lengths)[1:]  # the root's own offset is 0
+        super().__init__(real, labels, n_classes, generator)
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        step = torch.diff(x @ self.reach.T, dim=2)  # (N, 3, T - 1, V - 1) m a frame
+        # a still joint's speed is 0, where a plain norm's gradient is not finite
+        return (step.pow(2).sum(1) + 1e-10).sqrt().mean(1)  # (N, V - 1)
 
 
 def bone_reach(real: torch.Tensor, parents, bone_lengths) -> torch.Tensor:

@@ -14,6 +14,7 @@ both off by default: ``projection`` adds a class projection term to the critic's
 the root's path (:mod:`.class_mmd`; ``path``), ``pose_mmd_weight > 0`` one of the pose about
 the pelvis (``pose``), ``turn_mmd_weight > 0`` one of the body's heading (``turn``),
 ``height_mmd_weight > 0`` one of the lowest joint's and the pelvis's height (``height``),
+``speed_mmd_weight > 0`` one of each joint's mean speed about the pelvis (``speed``),
 ``timing_weight > 0`` a term against draws of a class that all move at
 the same frames (:mod:`.timing_term`; ``timing``) and ``sink_weight > 0`` a floor under the
 pelvis's height per class (:mod:`.sink_term`; ``sink``).
@@ -244,6 +245,7 @@ class Trainer:
         self.pose_term = self._pose_term() if opts.pose_mmd_weight > 0 else None
         self.turn_term = self._turn_term() if opts.turn_mmd_weight > 0 else None
         self.height_term = self._height_term() if opts.height_mmd_weight > 0 else None
+        self.speed_term = self._speed_term() if opts.speed_mmd_weight > 0 else None
         self.sink_term = self._sink_term() if opts.sink_weight > 0 else None
         self.timing_term = self._timing_term() if opts.timing_weight > 0 else None
         self.g_terms = self._g_terms()
@@ -305,12 +307,18 @@ class Trainer:
         return PathMMDTerm(self.x, self.y, len(self.data["class_names"]), body["root_mean"],
                            body["root_scale"])  # fmt: skip
 
-    def _pose_term(self):
+    def _pose_term(self, kind=None):
+        """The pose MMD term, or ``kind``: another term on the pose's forward kinematics."""
         from .class_mmd import PoseMMDTerm
 
         parents = skeleton_for_joints(self.x.shape[3]).parents
-        return PoseMMDTerm(self.x, self.y, len(self.data["class_names"]), parents,
-                           self.data["body"]["bone_lengths"])  # fmt: skip
+        return (kind or PoseMMDTerm)(self.x, self.y, len(self.data["class_names"]), parents,
+                                     self.data["body"]["bone_lengths"])  # fmt: skip
+
+    def _speed_term(self):
+        from .class_mmd import SpeedMMDTerm
+
+        return self._pose_term(SpeedMMDTerm)  # the same inputs: the pose's FK, its speed
 
     def _turn_term(self):
         from .class_mmd import TurnMMDTerm
@@ -514,6 +522,7 @@ class Trainer:
             ("pose", self.pose_term, o.pose_mmd_weight, False),
             ("turn", self.turn_term, o.turn_mmd_weight, False),
             ("height", self.height_term, o.height_mmd_weight, False),
+            ("speed", self.speed_term, o.speed_mmd_weight, False),
             ("sink", self.sink_term, o.sink_weight, False),
             ("timing", self.timing_term, o.timing_weight, True),
         ]
