@@ -66,6 +66,7 @@ PROGRESS_KEYS = (
     "pose",
     "turn",
     "height",
+    "speed",
     "sink",
     "timing",
 )
