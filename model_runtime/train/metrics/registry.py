@@ -186,20 +186,9 @@ def kinematics(ctx: EvalContext) -> dict:
     if all(n in names for n in sides):
         idx = [names.index(n) for n in sides]
         turn, turn_ref = _kin.net_turn(j, *idx), _kin.net_turn(r, *idx)
-        out["turn_deg"], out["turn_deg_real"] = float(np.median(turn)), float(np.median(turn_ref))
-        turns = _class_median_ratios(turn, ctx.clips_y, turn_ref, ctx.ref_y, floor=1.0)
-        out.update({f"turn_ratio/{c}": v for c, v in turns.items()})
-        if turns:
-            out["turn_ratio_worst"] = _farthest(turns.values())
+        _medians_and_ratios(out, "turn_deg", "turn_ratio", turn, turn_ref, ctx, floor=1.0)
     rise, rise_ref = _kin.pelvis_range(j), _kin.pelvis_range(r)
-    out["pelvis_range"], out["pelvis_range_real"] = (
-        float(np.median(rise)),
-        float(np.median(rise_ref)),
-    )
-    rises = _class_median_ratios(rise, ctx.clips_y, rise_ref, ctx.ref_y, floor=0.01)
-    out.update({f"pelvis_range_ratio/{c}": v for c, v in rises.items()})
-    if rises:
-        out["pelvis_range_ratio_worst"] = _farthest(rises.values())
+    _medians_and_ratios(out, "pelvis_range", "pelvis_range_ratio", rise, rise_ref, ctx, floor=0.01)
     for part, pair in (
         ("wrist", ("WristLeft", "WristRight")),
         ("ankle", ("AnkleLeft", "AnkleRight")),
@@ -207,14 +196,8 @@ def kinematics(ctx: EvalContext) -> dict:
         if all(n in names for n in pair):
             idx = [names.index(n) for n in pair]
             mine, real = _kin.limb_speed(j, idx, ctx.fps), _kin.limb_speed(r, idx, ctx.fps)
-            out[f"{part}_speed"], out[f"{part}_speed_real"] = (
-                float(np.median(mine)),
-                float(np.median(real)),
-            )
-            ratios = _class_median_ratios(mine, ctx.clips_y, real, ctx.ref_y, floor=0.01)
-            out.update({f"{part}_speed_ratio/{c}": v for c, v in ratios.items()})
-            if ratios:
-                out[f"{part}_speed_ratio_worst"] = _farthest(ratios.values())
+            _medians_and_ratios(out, f"{part}_speed", f"{part}_speed_ratio", mine, real, ctx,
+                                floor=0.01)  # fmt: skip
     out["broken_pct"] = 100.0 * _kin.broken_rate(j)
     out["sunk_pct"] = 100.0 * _kin.sunk_rate(j)
     out["sunk_pct_real"] = 100.0 * _kin.sunk_rate(r)
@@ -243,6 +226,18 @@ def kinematics(ctx: EvalContext) -> dict:
     if ratios:
         out["root_speed_ratio_worst"] = _farthest(ratios)
     return out
+
+
+def _medians_and_ratios(out: dict, key: str, ratio: str, mine, ref, ctx: EvalContext,
+                        floor: float) -> None:  # fmt: skip
+    """``out[key]`` and ``out[key + "_real"]``: the medians of a per-clip figure of the clips and
+    of the reference; ``out[ratio + "/c"]`` per class and ``out[ratio + "_worst"]``: their
+    :func:`_class_median_ratios`, and the one farthest from 1."""
+    out[key], out[f"{key}_real"] = float(np.median(mine)), float(np.median(ref))
+    ratios = _class_median_ratios(mine, ctx.clips_y, ref, ctx.ref_y, floor=floor)
+    out.update({f"{ratio}/{c}": v for c, v in ratios.items()})
+    if ratios:
+        out[f"{ratio}_worst"] = _farthest(ratios.values())
 
 
 def _class_median_ratios(mine, mine_y, ref, ref_y, floor: float) -> dict[int, float]:
