@@ -7,6 +7,7 @@ torch = pytest.importorskip("torch")
 
 from model_runtime.train.class_mmd import (  # noqa: E402
     HeightMMDTerm,
+    LimbMMDTerm,
     PathMMDTerm,
     PoseMMDTerm,
     SpeedMMDTerm,
@@ -264,8 +265,64 @@ def test_the_speed_term_needs_a_bone_output_and_the_trainer_logs_it(tmp_path):
     _the_trainer_logs(tmp_path, "speed")
 
 
+LIMBS = (6, 10, 14, 18)  # WristLeft, WristRight, AnkleLeft, AnkleRight
+
+
+def test_the_limb_feature_is_the_wrists_and_ankles_pace_and_swing_in_real_spreads(cmu):
+    x, joints = cmu["x"], cmu["joints"]
+    term = LimbMMDTerm(x, cmu["y"], 2, cmu["parents"], cmu["lengths"], LIMBS)
+    about = (joints[:, :, 1:] - joints[:, :, :1])[:, :, [j - 1 for j in LIMBS]]  # (N, T, J, 3)
+    speed = np.linalg.norm(np.diff(about, axis=1), axis=-1).mean(axis=1)
+    spread = np.sqrt(about.var(axis=1).sum(axis=-1))
+    raw = np.concatenate([speed, spread], axis=1)  # (N, 2 J) m a frame, m
+    assert speed.max() > 0.02 and spread.max() > 0.1  # limbs that move and swing
+    scale = term.scale.numpy()
+    # each number in units of its spread over every real window: ~1 after scaling
+    assert np.allclose(scale, raw.std(axis=0), rtol=0.1)
+    f = term.features(x).numpy()
+    assert np.allclose(f.std(axis=0, ddof=1), 1.0, atol=1e-4)
+    # the canonical bone lengths, not each clip's own: within a few mm
+    assert np.median(np.abs(f * scale - raw)) < 0.002 and np.abs(f * scale - raw).max() < 0.03
+    still = x[:4].clone()
+    still[:, :, :, 1:] = still[:, :, :1, 1:]
+    still.requires_grad_(True)
+    (grad,) = torch.autograd.grad(term.features(still).sum(), still)
+    assert torch.isfinite(grad).all()  # a still limb: a finite gradient for speed and spread
+
+
+def test_limbs_at_half_speed_or_half_swing_score_high_and_a_held_out_clip_low(cmu):
+    x, y, held = cmu["x"], cmu["y"], cmu["held"]
+    term = LimbMMDTerm(x[~held], y[~held], 2, cmu["parents"], cmu["lengths"], LIMBS,
+                       generator=torch.Generator().manual_seed(5))  # fmt: skip
+    h, hy = x[held], y[held]
+    score = lambda a, b: np.mean([term(a, b).item() for _ in range(10)])  # noqa: E731
+    slow = h[:, :, torch.arange(h.shape[2]) // 2]  # the first half's poses, each held twice
+    # half the swing: every bone direction pulled half-way to its mean over the window
+    body = h[:, :3, :, 1:]
+    small = h.clone()
+    mean = body.mean(2, keepdim=True)
+    half = 0.5 * (body + mean)
+    small[:, :3, :, 1:] = half / half.norm(dim=1, keepdim=True)
+    real = score(h, hy)  # another clip of the class: 0.48 measured
+    assert abs(real) < 0.6
+    assert score(slow, hy) > 2 * abs(real) + 0.2  # 1.64 measured
+    assert score(small, hy) > 2 * abs(real) + 0.2
+    # a walk's swing called dribbling: 2.1x measured, nearer than the pose's, as a dribble's
+    # hands and a walk's feet both swing
+    assert score(h, 1 - hy) > 1.5 * abs(real) + 0.2
+
+
+def test_the_limb_term_names_bad_joints_and_the_trainer_logs_it(tmp_path, cmu):
+    x, y = cmu["x"], cmu["y"]
+    with pytest.raises(ValueError, match="limb joints: expected slots 1..24"):
+        LimbMMDTerm(x, y, 2, cmu["parents"], cmu["lengths"], (0, 6))
+    with pytest.raises(ValueError, match="limb joints"):
+        LimbMMDTerm(x, y, 2, cmu["parents"], cmu["lengths"], ())
+    _the_trainer_logs(tmp_path, "limb")
+
+
 def _the_trainer_logs(tmp_path, key):
-    """The ``key`` term (pose, turn) needs a bone output and a weight >= 0; with one, the
+    """The ``key`` term (pose, turn, height, speed, limb) needs a bone output and a weight >= 0; with one, the
     trainer builds it and logs its value."""
     from model_support import tiny_trainer_setup
 

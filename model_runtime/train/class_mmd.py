@@ -9,7 +9,7 @@ core corrects that slowly; a fixed kernel's MMD of a small feature is a useful g
 al. 2015; Dziugaite et al. 2015).
 
 With ``path_mmd_weight = λ > 0`` (``pose_mmd_weight``, ``turn_mmd_weight``, ``height_mmd_weight``,
-``speed_mmd_weight``) the generator step
+``speed_mmd_weight``, ``limb_mmd_weight``) the generator step
 adds ``λ L``:
 
 ``L = mean_c MMD^2_u(F(G(z, c)), F(x_c))``
@@ -29,6 +29,10 @@ adds ``λ L``:
 - the limb-speed feature (:class:`SpeedMMDTerm`, ``speed_mmd_weight``) is every joint's mean
   speed about the pelvis over the window, ``(V - 1,)``: how much the arms swing and the legs
   step, whatever the phase;
+- the limb feature (:class:`LimbMMDTerm`, ``limb_mmd_weight``) is, for the wrists and ankles
+  alone, each one's mean speed about the pelvis and how far it ranges about its mean place over
+  the window, every number scaled by its spread over the real windows, ``(2 J,)``: a swing's pace
+  and size, which the 24 speeds of the speed feature leave to the slow joints of the trunk;
 - for every class ``c`` present in the fake batch, ``REAL_PER_CLASS`` real windows of the class
   are drawn afresh (without replacement), and the unbiased MMD^2 of the batch's windows of
   ``c`` against them is taken with a sum of RBF kernels at 0.5, 1 and 2 times the class's median
@@ -221,6 +225,39 @@ class SpeedMMDTerm(ClassMMDTerm):
         step = torch.diff(x @ self.reach.T, dim=2)  # (N, 3, T - 1, V - 1) m a frame
         # a still joint's speed is 0, where a plain norm's gradient is not finite
         return (step.pow(2).sum(1) + 1e-10).sqrt().mean(1)  # (N, V - 1)
+
+
+class LimbMMDTerm(ClassMMDTerm):
+    """The MMD of the limbs' pace: for each of ``joints`` (the wrists and ankles), its mean speed
+    about the pelvis over the window (metres a frame) and its spread about its mean offset from
+    the pelvis (the root of the summed variance of its three coordinates over the window,
+    metres); ``(2 J,)``, each number divided by its standard deviation over the real windows of
+    every class, so that a wrist's swing counts as much as an ankle's step.
+
+    Measured on the s47A export (``kinematics.limb_speed``, 100 draws per class against the
+    train windows), trained with the 24-joint speed MMD, generated walks still swung their
+    wrists at 0.56x real speed and jumps at 0.33x, and runs moved their ankles at 0.45x; the
+    timing sheet showed the main pose component swinging with a much smaller amplitude than the
+    real one. The speed feature weighs these four joints as 4 of 24 numbers; this one is them
+    alone, with the size of the swing beside its pace."""
+
+    def __init__(self, real: torch.Tensor, labels: torch.Tensor, n_classes: int, parents,
+                 bone_lengths, joints, generator: torch.Generator | None = None):  # fmt: skip
+        joints = list(joints)
+        if not joints or min(joints) < 1 or max(joints) >= real.shape[3]:
+            raise ValueError(f"limb joints: expected slots 1..{real.shape[3] - 1}, got {joints}")
+        self.reach = bone_reach(real, parents, bone_lengths)[joints]  # (J, V)
+        self.scale = torch.ones(2 * len(joints), dtype=real.dtype, device=real.device)
+        with torch.no_grad():
+            raw = torch.cat([self.features(c) for c in real.split(2048)])  # (N, 2 J)
+        self.scale = raw.std(0).clamp(min=1e-4)
+        super().__init__(real, labels, n_classes, generator)
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        off = x @ self.reach.T  # (N, 3, T, J) m from the pelvis
+        speed = (torch.diff(off, dim=2).pow(2).sum(1) + 1e-10).sqrt().mean(1)  # (N, J)
+        spread = (off.var(2, unbiased=False).sum(1) + 1e-10).sqrt()  # (N, J)
+        return torch.cat([speed, spread], dim=1) / self.scale  # (N, 2 J)
 
 
 def bone_reach(real: torch.Tensor, parents, bone_lengths) -> torch.Tensor:

@@ -15,6 +15,7 @@ the root's path (:mod:`.class_mmd`; ``path``), ``pose_mmd_weight > 0`` one of th
 the pelvis (``pose``), ``turn_mmd_weight > 0`` one of the body's heading (``turn``),
 ``height_mmd_weight > 0`` one of the lowest joint's and the pelvis's height (``height``),
 ``speed_mmd_weight > 0`` one of each joint's mean speed about the pelvis (``speed``),
+``limb_mmd_weight > 0`` one of the wrists' and ankles' pace and swing (``limb``),
 ``timing_weight > 0`` a term against draws of a class that all move at
 the same frames (:mod:`.timing_term`; ``timing``) and ``sink_weight > 0`` a floor under the
 pelvis's height per class (:mod:`.sink_term`; ``sink``).
@@ -67,6 +68,7 @@ PROGRESS_KEYS = (
     "turn",
     "height",
     "speed",
+    "limb",
     "sink",
     "timing",
 )
@@ -247,6 +249,7 @@ class Trainer:
         self.turn_term = self._turn_term() if opts.turn_mmd_weight > 0 else None
         self.height_term = self._height_term() if opts.height_mmd_weight > 0 else None
         self.speed_term = self._speed_term() if opts.speed_mmd_weight > 0 else None
+        self.limb_term = self._limb_term() if opts.limb_mmd_weight > 0 else None
         self.sink_term = self._sink_term() if opts.sink_weight > 0 else None
         self.timing_term = self._timing_term() if opts.timing_weight > 0 else None
         self.g_terms = self._g_terms()
@@ -320,6 +323,15 @@ class Trainer:
         from .class_mmd import SpeedMMDTerm
 
         return self._pose_term(SpeedMMDTerm)  # the same inputs: the pose's FK, its speed
+
+    def _limb_term(self):
+        from .class_mmd import LimbMMDTerm
+
+        sk = skeleton_for_joints(self.x.shape[3])
+        joints = [sk.joint_names.index(n)
+                  for n in ("WristLeft", "WristRight", "AnkleLeft", "AnkleRight")]  # fmt: skip
+        return LimbMMDTerm(self.x, self.y, len(self.data["class_names"]), sk.parents,
+                           self.data["body"]["bone_lengths"], joints)  # fmt: skip
 
     def _turn_term(self):
         from .class_mmd import TurnMMDTerm
@@ -524,6 +536,7 @@ class Trainer:
             ("turn", self.turn_term, o.turn_mmd_weight, False),
             ("height", self.height_term, o.height_mmd_weight, False),
             ("speed", self.speed_term, o.speed_mmd_weight, False),
+            ("limb", self.limb_term, o.limb_mmd_weight, False),
             ("sink", self.sink_term, o.sink_weight, False),
             ("timing", self.timing_term, o.timing_weight, True),
         ]

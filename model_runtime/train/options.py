@@ -84,6 +84,10 @@ class TrainOptions:
     # window (the arms' swing, the legs' stepping) against real windows in L_G (.class_mmd; a
     # bone output; 0 = off)
     speed_mmd_weight: float = 0.0
+    # weight of a class-conditional MMD of the wrists' and ankles' pace and swing about the
+    # pelvis (each one's mean speed and spread over the window) against real windows in L_G
+    # (.class_mmd; a bone output; 0 = off)
+    limb_mmd_weight: float = 0.0
     # weight of the timing term in L_G (.timing_term: a class's draws may not all move at the
     # same frames of the window, as real windows, cut anywhere in a take, do not; a bone output)
     timing_weight: float = 0.0
@@ -143,7 +147,7 @@ class TrainOptions:
         if self.path_mmd_weight > 0 and not self.root_velocity:
             raise ValueError("TrainOptions.path_mmd_weight needs root_velocity (a bone output)")
         bone_terms = ("pose_mmd_weight", "turn_mmd_weight", "height_mmd_weight",
-                      "speed_mmd_weight", "timing_weight", "sink_weight")  # fmt: skip
+                      "speed_mmd_weight", "limb_mmd_weight", "timing_weight", "sink_weight")  # fmt: skip
         for name in bone_terms:
             weight = getattr(self, name)  # the terms of a bone output
             if not weight >= 0:
