@@ -222,9 +222,7 @@ class SpeedMMDTerm(ClassMMDTerm):
         super().__init__(real, labels, n_classes, generator)
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
-        step = torch.diff(x @ self.reach.T, dim=2)  # (N, 3, T - 1, V - 1) m a frame
-        # a still joint's speed is 0, where a plain norm's gradient is not finite
-        return (step.pow(2).sum(1) + 1e-10).sqrt().mean(1)  # (N, V - 1)
+        return mean_speed(x @ self.reach.T)  # (N, V - 1)
 
 
 class LimbMMDTerm(ClassMMDTerm):
@@ -255,9 +253,16 @@ class LimbMMDTerm(ClassMMDTerm):
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         off = x @ self.reach.T  # (N, 3, T, J) m from the pelvis
-        speed = (torch.diff(off, dim=2).pow(2).sum(1) + 1e-10).sqrt().mean(1)  # (N, J)
+        speed = mean_speed(off)  # (N, J)
         spread = (off.var(2, unbiased=False).sum(1) + 1e-10).sqrt()  # (N, J)
         return torch.cat([speed, spread], dim=1) / self.scale  # (N, 2 J)
+
+
+def mean_speed(offsets: torch.Tensor) -> torch.Tensor:
+    """``(N, 3, T, J)`` offsets in metres -> ``(N, J)``: each one's mean speed over the window,
+    metres a frame. A still joint's speed is 0 with a finite gradient, where a plain norm's is
+    not."""
+    return (torch.diff(offsets, dim=2).pow(2).sum(1) + 1e-10).sqrt().mean(1)
 
 
 def bone_reach(real: torch.Tensor, parents, bone_lengths) -> torch.Tensor:
