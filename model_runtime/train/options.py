@@ -147,7 +147,8 @@ class TrainOptions:
         if self.path_mmd_weight > 0 and not self.root_velocity:
             raise ValueError("TrainOptions.path_mmd_weight needs root_velocity (a bone output)")
         bone_terms = ("pose_mmd_weight", "turn_mmd_weight", "height_mmd_weight",
-                      "speed_mmd_weight", "limb_mmd_weight", "timing_weight", "sink_weight")  # fmt: skip
+                      "speed_mmd_weight", "limb_mmd_weight", "timing_weight",
+                      "sink_weight")  # fmt: skip
         for name in bone_terms:
             weight = getattr(self, name)  # the terms of a bone output
             if not weight >= 0:
