@@ -6,6 +6,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from model_runtime.train.class_mmd import (  # noqa: E402
+    FlightMMDTerm,
     HeightMMDTerm,
     LimbMMDTerm,
     PathMMDTerm,
@@ -193,10 +194,10 @@ def test_a_held_out_clip_scores_low_and_windows_that_do_not_turn_do_not(cmu):
     assert score(h[~d], 1 - hy[~d]) > abs(real) + 0.1  # a walk's heading called dribbling
 
 
-def _height_term(w, held=None, **kw):
+def _height_term(w, held=None, kind=None, **kw):
     keep = slice(None) if held is None else ~held
-    return HeightMMDTerm(w["x"][keep], w["y"][keep], 2, w["parents"], w["lengths"],
-                         w["root_mean"], w["root_scale"], **kw)  # fmt: skip
+    return (kind or HeightMMDTerm)(w["x"][keep], w["y"][keep], 2, w["parents"], w["lengths"],
+                                   w["root_mean"], w["root_scale"], **kw)  # fmt: skip
 
 
 def test_the_height_feature_is_the_lowest_joints_and_the_pelvis_height(shared_dir, cmu):
@@ -229,6 +230,42 @@ def test_a_held_out_clip_scores_low_and_a_lifted_or_mislabelled_one_does_not(cmu
     real = score(h[walk], hy[walk])
     assert score(lifted[walk], hy[walk]) > 4 * real
     assert score(h[walk], 1 - hy[walk]) > 2 * real
+
+
+def _hops(w, seed=0, height=0.3):
+    """``w``'s windows lifted off the floor by a hop of ``height`` m (8 frames, a triangle) at a
+    frame drawn per window: the same bodies taking off at different frames."""
+    x = w["x"].clone()
+    t = np.arange(x.shape[2])
+    for i, at in enumerate(np.random.default_rng(seed).integers(4, x.shape[2] - 4, len(x))):
+        lift = height * np.clip(1 - np.abs(t - at) / 4.0, 0, None)  # m
+        x[i, 2, :, 0] += torch.from_numpy(lift / float(w["root_scale"][2])).float()
+    return x
+
+
+def test_the_flight_feature_is_the_sorted_heights_the_same_whatever_the_frames(cmu):
+    z = cmu["joints"][..., 2]  # (N, T, V) m
+    want = np.concatenate([np.sort(z.min(axis=2), axis=1), np.sort(z[:, :, 0], axis=1)], axis=1)
+    term = _height_term(cmu, kind=FlightMMDTerm, clearance=True)
+    f = term.features(cmu["x"])
+    assert np.abs(f.numpy() - want).max() < 0.03  # as the height feature: canonical lengths
+    assert (torch.diff(f.reshape(len(f), 2, -1), dim=2) >= 0).all()  # each height sorted
+    later = torch.roll(cmu["x"], 7, dims=2)  # the same frames in another order
+    assert torch.equal(term.features(later), f) and torch.equal(term.features(cmu["x"].flip(2)), f)
+    frames = _height_term(cmu, clearance=True).features
+    assert (frames(later) - frames(cmu["x"])).abs().max() > 0.05  # frame by frame: not the same
+
+
+def test_hops_at_other_frames_score_low_and_windows_that_stay_down_do_not(cmu):
+    held, hops = cmu["held"], _hops(cmu)
+    real = dict(cmu, x=hops)  # the real windows hop, each at its own frame
+    term = _height_term(real, held, kind=FlightMMDTerm, clearance=True,
+                        generator=torch.Generator().manual_seed(5))  # fmt: skip
+    score = lambda a: np.mean([term(a, cmu["y"][held]).item() for _ in range(10)])  # noqa: E731
+    other = score(_hops(cmu, seed=1)[held])  # the held-out clips hopping at other frames
+    assert other < 0.6
+    assert score(cmu["x"][held]) > 4 * other  # the same clips never leaving the floor
+    assert score(_hops(cmu, seed=1, height=0.1)[held]) > 2 * other  # a third of the height
 
 
 def test_the_speed_feature_is_each_joints_mean_speed_about_the_pelvis(cmu):
@@ -322,7 +359,7 @@ def test_the_limb_term_names_bad_joints_and_the_trainer_logs_it(tmp_path, cmu):
 
 
 def _the_trainer_logs(tmp_path, key):
-    """The ``key`` term (pose, turn, height, speed, limb) needs a bone output and a weight >= 0; with one, the
+    """The ``key`` term (pose, turn, height, flight, speed, limb) needs a bone output and a weight >= 0; with one, the
     trainer builds it and logs its value."""
     from model_support import tiny_trainer_setup
 
@@ -347,3 +384,7 @@ def test_the_turn_term_needs_a_bone_output_and_the_trainer_logs_it(tmp_path):
 
 def test_the_height_term_needs_a_bone_output_and_the_trainer_logs_it(tmp_path):
     _the_trainer_logs(tmp_path, "height")
+
+
+def test_the_flight_term_needs_a_bone_output_and_the_trainer_logs_it(tmp_path):
+    _the_trainer_logs(tmp_path, "flight")

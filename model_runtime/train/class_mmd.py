@@ -9,7 +9,7 @@ core corrects that slowly; a fixed kernel's MMD of a small feature is a useful g
 al. 2015; Dziugaite et al. 2015).
 
 With ``path_mmd_weight = λ > 0`` (``pose_mmd_weight``, ``turn_mmd_weight``, ``height_mmd_weight``,
-``speed_mmd_weight``, ``limb_mmd_weight``) the generator step
+``flight_mmd_weight``, ``speed_mmd_weight``, ``limb_mmd_weight``) the generator step
 adds ``λ L``:
 
 ``L = mean_c MMD^2_u(F(G(z, c)), F(x_c))``
@@ -26,6 +26,8 @@ adds ``λ L``:
 - the height feature (:class:`HeightMMDTerm`, ``height_mmd_weight``) is, in each frame, the
   lowest joint's height above the floor and the pelvis's, ``(2, T)`` flattened: a jump's
   flight and landing, a squat's dip;
+- the flight feature (:class:`FlightMMDTerm`, ``flight_mmd_weight``) is the same two heights
+  each sorted over the window: how high and how low the body gets, in whatever frames;
 - the limb-speed feature (:class:`SpeedMMDTerm`, ``speed_mmd_weight``) is every joint's mean
   speed about the pelvis over the window, ``(V - 1,)``: how much the arms swing and the legs
   step, whatever the phase;
@@ -204,6 +206,25 @@ class HeightMMDTerm(ClassMMDTerm):
         below = (x[:, 2] @ self.reach.T).min(dim=2).values  # (N, T): the lowest joint's offset
         lowest, pelvis = (z, z - below) if self.clearance else (z + below, z)  # from the pelvis
         return torch.cat([lowest, pelvis], dim=1)  # (N, 2T)
+
+
+class FlightMMDTerm(HeightMMDTerm):
+    """The MMD of the heights a window reaches, whatever the frames: the lowest joint's and the
+    pelvis's heights of :class:`HeightMMDTerm`, each sorted over the window; ``(2, T)``
+    flattened. Sorted, a take-off at frame 5 and one at frame 20 give the same feature, so a
+    window that never leaves the ground is as far from every real jump as it is from one; frame
+    by frame, a draw that stays down lies between real jumps that fly at different frames.
+
+    Measured on the s49A export (200 draws of jump against the real windows), the lower foot's
+    highest point over a window had a median of 0.04 m against 0.21 m on the train windows and
+    0.32 m on the test windows: most draws never left the ground, trained with the frame-by-frame
+    height MMD at weight 2. The pelvis's lowest point, a jump's crouch, had a median of 0.67 m
+    against 0.60 and 0.55 m."""
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        t = x.shape[2]
+        h = super().features(x).reshape(len(x), 2, t)
+        return torch.sort(h, dim=2).values.flatten(1)  # (N, 2T)
 
 
 class SpeedMMDTerm(ClassMMDTerm):

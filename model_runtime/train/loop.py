@@ -14,6 +14,7 @@ both off by default: ``projection`` adds a class projection term to the critic's
 the root's path (:mod:`.class_mmd`; ``path``), ``pose_mmd_weight > 0`` one of the pose about
 the pelvis (``pose``), ``turn_mmd_weight > 0`` one of the body's heading (``turn``),
 ``height_mmd_weight > 0`` one of the lowest joint's and the pelvis's height (``height``),
+``flight_mmd_weight > 0`` one of those heights sorted over the window (``flight``),
 ``speed_mmd_weight > 0`` one of each joint's mean speed about the pelvis (``speed``),
 ``limb_mmd_weight > 0`` one of the wrists' and ankles' pace and swing (``limb``),
 ``timing_weight > 0`` a term against draws of a class that all move at
@@ -67,6 +68,7 @@ PROGRESS_KEYS = (
     "pose",
     "turn",
     "height",
+    "flight",
     "speed",
     "limb",
     "sink",
@@ -248,6 +250,7 @@ class Trainer:
         self.pose_term = self._pose_term() if opts.pose_mmd_weight > 0 else None
         self.turn_term = self._turn_term() if opts.turn_mmd_weight > 0 else None
         self.height_term = self._height_term() if opts.height_mmd_weight > 0 else None
+        self.flight_term = self._height_term(flight=True) if opts.flight_mmd_weight > 0 else None
         self.speed_term = self._speed_term() if opts.speed_mmd_weight > 0 else None
         self.limb_term = self._limb_term() if opts.limb_mmd_weight > 0 else None
         self.sink_term = self._sink_term() if opts.sink_weight > 0 else None
@@ -342,14 +345,14 @@ class Trainer:
         return TurnMMDTerm(self.x, self.y, len(self.data["class_names"]), sk.parents,
                            self.data["body"]["bone_lengths"], sides)  # fmt: skip
 
-    def _height_term(self):
-        from .class_mmd import HeightMMDTerm
+    def _height_term(self, flight: bool = False):
+        from .class_mmd import FlightMMDTerm, HeightMMDTerm
 
         body = self.data["body"]
         parents = skeleton_for_joints(self.x.shape[3]).parents
-        return HeightMMDTerm(self.x, self.y, len(self.data["class_names"]), parents,
-                             body["bone_lengths"], body["root_mean"], body["root_scale"],
-                             self.opts.root_clearance)  # fmt: skip
+        term = FlightMMDTerm if flight else HeightMMDTerm
+        return term(self.x, self.y, len(self.data["class_names"]), parents, body["bone_lengths"],
+                    body["root_mean"], body["root_scale"], self.opts.root_clearance)  # fmt: skip
 
     def _timing_term(self):
         from .timing_term import TimingTerm
@@ -535,6 +538,7 @@ class Trainer:
             ("pose", self.pose_term, o.pose_mmd_weight, False),
             ("turn", self.turn_term, o.turn_mmd_weight, False),
             ("height", self.height_term, o.height_mmd_weight, False),
+            ("flight", self.flight_term, o.flight_mmd_weight, False),
             ("speed", self.speed_term, o.speed_mmd_weight, False),
             ("limb", self.limb_term, o.limb_mmd_weight, False),
             ("sink", self.sink_term, o.sink_weight, False),

@@ -80,6 +80,10 @@ class TrainOptions:
     # and the pelvis's above the floor, frame by frame) against real windows in L_G
     # (.class_mmd; a bone output; 0 = off)
     height_mmd_weight: float = 0.0
+    # weight of a class-conditional MMD of the same two heights each sorted over the window (how
+    # high and how low the body gets, whatever the frames: a jump's flight) in L_G (.class_mmd;
+    # a bone output; 0 = off)
+    flight_mmd_weight: float = 0.0
     # weight of a class-conditional MMD of each joint's mean speed about the pelvis over the
     # window (the arms' swing, the legs' stepping) against real windows in L_G (.class_mmd; a
     # bone output; 0 = off)
@@ -147,8 +151,8 @@ class TrainOptions:
         if self.path_mmd_weight > 0 and not self.root_velocity:
             raise ValueError("TrainOptions.path_mmd_weight needs root_velocity (a bone output)")
         bone_terms = ("pose_mmd_weight", "turn_mmd_weight", "height_mmd_weight",
-                      "speed_mmd_weight", "limb_mmd_weight", "timing_weight",
-                      "sink_weight")  # fmt: skip
+                      "flight_mmd_weight", "speed_mmd_weight", "limb_mmd_weight",
+                      "timing_weight", "sink_weight")  # fmt: skip
         for name in bone_terms:
             weight = getattr(self, name)  # the terms of a bone output
             if not weight >= 0:
