@@ -213,6 +213,29 @@ def test_d_warmup_trains_only_the_critic_first(tmp_path):
     assert any(not torch.equal(a, b) for a, b in zip(g0, tr.G.parameters()))
 
 
+def test_the_rate_ramps_down_to_0_over_the_last_fraction_and_resumes_on_schedule(tmp_path):
+    from model_runtime.train.loop import rampdown_factor
+    from model_runtime.train.options import TrainOptions
+
+    assert rampdown_factor(3, 10, 0.0) == 1.0  # off: a constant rate
+    assert [rampdown_factor(s, 10, 0.5) for s in (0, 5)] == [1.0, 1.0]  # not yet ramping
+    assert rampdown_factor(10, 10, 0.5) == 0.0 and abs(rampdown_factor(15, 20, 0.5) - 0.5) < 1e-12
+    with pytest.raises(ValueError, match=r"lr_rampdown: expected in \[0, 1\], got 1.5"):
+        TrainOptions(lr_rampdown=1.5)
+    kw = dict(lr=1e-3, steps=12, lr_rampdown=0.5, ema=0.9)
+    straight = Trainer(opts(tmp_path, out=str(tmp_path / "a"), **kw), log=lambda *_: None)
+    rates = [straight.train_step()["lr"] for _ in range(12)]
+    assert rates[:7] == [1e-3] * 7  # steps 0..6: the full rate
+    assert all(a > b > 0 for a, b in zip(rates[6:], rates[7:]))  # then falling, never 0 in use
+    assert rates[-1] < 0.1 * 1e-3 and straight.optG.param_groups[0]["lr"] == rates[-1]
+    first = Trainer(opts(tmp_path, out=str(tmp_path / "b"), **kw), log=lambda *_: None)
+    first.run(steps=8, progress=False)  # stopped in the ramp; resumed, it goes on down
+    second = Trainer(opts(tmp_path, out=str(tmp_path / "b"), **kw), resume=True,
+                     log=lambda *_: None)  # fmt: skip
+    second.run(steps=12, progress=False)
+    assert_same_state(straight, second)
+
+
 def test_projection_starts_as_the_loaded_critic_learns_and_resumes_exactly(tmp_path):
     from model_runtime.train.export import write_carry_forward
 

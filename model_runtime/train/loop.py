@@ -76,6 +76,17 @@ PROGRESS_KEYS = (
 )
 
 
+def rampdown_factor(step: int, steps: int, rampdown: float) -> float:
+    """The learning rate's factor at D step ``step`` of ``steps``: 1 until the last ``rampdown``
+    fraction of the run, then a half cosine down to 0 at ``steps`` (StyleGAN's ramp-down, Karras
+    et al. 2019). A function of the step counter alone, so a resumed run follows the same
+    schedule."""
+    if rampdown <= 0 or steps <= 0:
+        return 1.0
+    t = (step / steps - (1.0 - rampdown)) / rampdown
+    return 0.5 + 0.5 * math.cos(math.pi * min(max(t, 0.0), 1.0))
+
+
 def pick_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
@@ -555,7 +566,13 @@ class Trainer:
             be.copy_(b)
 
     def train_step(self) -> dict[str, float]:
+        lr = self.opts.lr * rampdown_factor(self.step, self.opts.steps, self.opts.lr_rampdown)
+        for opt in (self.optD, self.optG):
+            for group in opt.param_groups:
+                group["lr"] = lr
         rec = self.d_step()
+        if self.opts.lr_rampdown > 0:
+            rec["lr"] = lr
         self.step += 1
         if self.step % self.opts.n_critic == 0 and self.step > self.opts.d_warmup:
             rec.update(self.g_step())

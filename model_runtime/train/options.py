@@ -16,6 +16,9 @@ class TrainOptions:
     steps: int = 20000  # total critic (D) steps; a G step follows every n_critic-th one
     batch: int = 32  # batch size
     lr: float = 2e-4  # Adam learning rate (G and D)
+    # the last fraction of ``steps`` over which both rates fall to 0 along a half cosine
+    # (StyleGAN's ramp-down; .loop.rampdown_factor); 0 = a constant rate
+    lr_rampdown: float = 0.0
     beta1: float = 0.5  # Adam beta1
     beta2: float = 0.999  # Adam beta2
     eps: float = 1e-8  # Adam epsilon
@@ -124,6 +127,10 @@ class TrainOptions:
             raise ValueError(f"TrainOptions.arch: expected 'kinetic' or 'cgan', got {self.arch!r}")
         if self.n_critic < 1 or self.batch < 2 or self.steps < 0:
             raise ValueError("TrainOptions: n_critic >= 1, batch >= 2, steps >= 0 required")
+        if not 0.0 <= self.lr_rampdown <= 1.0:
+            raise ValueError(
+                f"TrainOptions.lr_rampdown: expected in [0, 1], got {self.lr_rampdown}"
+            )
         if self.init_parts not in ("gd", "g"):
             raise ValueError(
                 f"TrainOptions.init_parts: expected 'gd' or 'g', got {self.init_parts!r}"
