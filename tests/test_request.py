@@ -105,10 +105,10 @@ def test_the_bundled_model_stands():
     at the same frames of the window (timing lock: s34D 0.144 on these draws, s35C 0.064, real
     test windows 0.011), neither as drawn before the mirror coin, which hides a lock of the
     left-right motion (s35C 0.343, s38A 0.175, s40A 0.184, s42A 0.175, s47A 0.179, s49A
-    0.186), nor in the spread lock (s35C 0.172, s38A 0.145, s40A 0.142, s42A 0.145, s47A 0.140,
-    s49A 0.142; real test windows 0.038), and a dribble's pelvis not bobbing (its median range
-    over a window: s38A 0.095 m, s40A 0.055, s42A 0.056, s47A 0.062, s49A 0.054; real train
-    windows 0.025)."""
+    0.186, s51A 0.198), nor in the spread lock (s35C 0.172, s38A 0.145, s40A 0.142, s42A 0.145,
+    s47A 0.140, s49A 0.142, s51A 0.145; real test windows 0.038), and a dribble's pelvis not
+    bobbing (its median range over a window: s38A 0.095 m, s40A 0.055, s42A 0.056, s47A 0.062,
+    s49A 0.054, s51A 0.063; real train windows 0.025)."""
     from model_runtime import quality
     from model_runtime.train.metrics.kinematics import pelvis_range, spread_lock, timing_lock
 
