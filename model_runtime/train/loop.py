@@ -566,12 +566,15 @@ class Trainer:
             be.copy_(b)
 
     def train_step(self) -> dict[str, float]:
-        lr = self.opts.lr * rampdown_factor(self.step, self.opts.steps, self.opts.lr_rampdown)
-        for opt in (self.optD, self.optG):
-            for group in opt.param_groups:
-                group["lr"] = lr
+        lr = None
+        if self.opts.lr_rampdown > 0:  # else the optimisers keep the rate they were built with
+            o = self.opts
+            lr = o.lr * rampdown_factor(self.step, o.steps, o.lr_rampdown)
+            for opt in (self.optD, self.optG):
+                for group in opt.param_groups:
+                    group["lr"] = lr
         rec = self.d_step()
-        if self.opts.lr_rampdown > 0:
+        if lr is not None:
             rec["lr"] = lr
         self.step += 1
         if self.step % self.opts.n_critic == 0 and self.step > self.opts.d_warmup:
